@@ -1,0 +1,50 @@
+"""animkit: skeletal character animation.
+
+The data model (:class:`Skeleton`, :class:`Posture`, :class:`Motion`, :class:`KeyframeMotion`),
+rotations (:mod:`animkit.rotations`), forward kinematics (:mod:`animkit.kinematics`) and file
+I/O (:func:`load`, :func:`save`).
+
+Conventions: right-handed, Y-up; lengths in the file's units unless a ``scale`` is given; time
+in seconds; quaternions ``(..., 4)`` as ``(w, x, y, z)``; every array function broadcasts over
+leading dimensions.
+"""
+
+from __future__ import annotations
+
+from . import rotations
+from .errors import (
+    AnimkitError,
+    AnimkitWarning,
+    MotionError,
+    ParseError,
+    RotationError,
+    SkeletonError,
+)
+from .io import load, save
+from .kinematics import SegmentFrames, forward_kinematics
+from .motion import KeyframeMotion, Motion, Posture, Track
+from .skeleton import EndSite, Joint, Segment, Skeleton
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "AnimkitError",
+    "AnimkitWarning",
+    "EndSite",
+    "Joint",
+    "KeyframeMotion",
+    "Motion",
+    "MotionError",
+    "ParseError",
+    "Posture",
+    "RotationError",
+    "Segment",
+    "SegmentFrames",
+    "Skeleton",
+    "SkeletonError",
+    "Track",
+    "forward_kinematics",
+    "load",
+    "rotations",
+    "save",
+]

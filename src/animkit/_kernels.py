@@ -1,0 +1,286 @@
+"""Compiled kernels (numba) behind the public array functions.
+
+These are private: callers go through :mod:`animkit.kinematics` and :mod:`animkit.io.bvh`,
+which validate shapes and dtypes first. Every kernel writes into arrays the caller allocated and
+keeps no state, so it is safe in threads and worker processes. ``cache=True`` stores the
+machine code next to this file (or in numba's cache directory) so later processes skip the
+compile.
+
+Why numba: forward kinematics is a dependent walk down the joint tree; in numpy it costs one
+pass over all frames per joint and operation (about 10 array passes per joint), which caps a
+plain implementation at a few million joint-frames per second. A fused loop does the quaternion
+products and offsets in registers, frame by frame.
+
+Euler angles from BVH files are in degrees. ``_sincos_deg`` reduces them exactly to
+``[-45, 45]`` degrees (``x - 90 k`` is exact in floating point), then evaluates Taylor
+polynomials of the remainder in radians: accurate to about 1e-16 (better than ``np.sin`` of
+``np.deg2rad``, exact at multiples of 90 degrees), branch-light so LLVM vectorises the loop, and
+about 6 times faster than libm's double-precision sin and cos here. Trigonometry is most of the
+cost of turning channel values into rotations.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_D2R = math.pi / 180.0
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _sincos_deg(v):
+    """(sin, cos) of ``v`` degrees (finite ``v``)."""
+    k = np.floor(v * (1.0 / 90.0) + 0.5)
+    r = (v - k * 90.0) * _D2R
+    r2 = r * r
+    s = r * (
+        1.0
+        + r2
+        * (
+            -1.0 / 6.0
+            + r2
+            * (
+                1.0 / 120.0
+                + r2
+                * (
+                    -1.0 / 5040.0
+                    + r2
+                    * (
+                        1.0 / 362880.0
+                        + r2
+                        * (
+                            -1.0 / 39916800.0
+                            + r2 * (1.0 / 6227020800.0 + r2 * (-1.0 / 1307674368000.0))
+                        )
+                    )
+                )
+            )
+        )
+    )
+    c = 1.0 + r2 * (
+        -0.5
+        + r2
+        * (
+            1.0 / 24.0
+            + r2
+            * (
+                -1.0 / 720.0
+                + r2
+                * (
+                    1.0 / 40320.0
+                    + r2
+                    * (
+                        -1.0 / 3628800.0
+                        + r2
+                        * (
+                            1.0 / 479001600.0
+                            + r2 * (-1.0 / 87178291200.0 + r2 * (1.0 / 20922789888000.0))
+                        )
+                    )
+                )
+            )
+        )
+    )
+    q = np.int64(k) & 3
+    swap = (q & 1) == 1
+    ss = c if swap else s
+    cc = s if swap else c
+    if q == 1 or q == 2:
+        cc = -cc
+    if q >= 2:
+        ss = -ss
+    return ss, cc
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def sincos_deg(x, s_out, c_out):
+    """Elementwise sin and cos of ``x`` (degrees); 1-D arrays of equal size."""
+    for i in range(x.size):
+        s, c = _sincos_deg(x[i])
+        s_out[i] = s
+        c_out[i] = c
+
+
+@njit(cache=True, nogil=True)
+def gather_half_angles(values, rot_idx, out):
+    """out[f, j, k] = values[f, rot_idx[j, k]] / 2, or 0 where rot_idx is -1."""
+    nf = values.shape[0]
+    nj = rot_idx.shape[0]
+    for f in range(nf):
+        for j in range(nj):
+            for k in range(3):
+                c = rot_idx[j, k]
+                out[f, j, k] = 0.5 * values[f, c] if c >= 0 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def compose_axis_quats(s_half, c_half, axis_vec, out):
+    """out[f, j] = e(0) * e(1) * e(2) with e(k) = (c, s * axis_vec[j, k]) (Hamilton product).
+
+    s_half, c_half: (F, J, 3) sin/cos of the half angles; axis_vec: (J, 3, 3) unit axis of each
+    elementary rotation; out: (F, J, 4).
+    """
+    nf = s_half.shape[0]
+    nj = s_half.shape[1]
+    for f in range(nf):
+        for j in range(nj):
+            w = 1.0
+            x = 0.0
+            y = 0.0
+            z = 0.0
+            for k in range(3):
+                s = s_half[f, j, k]
+                c = c_half[f, j, k]
+                ex = axis_vec[j, k, 0] * s
+                ey = axis_vec[j, k, 1] * s
+                ez = axis_vec[j, k, 2] * s
+                w, x, y, z = (
+                    w * c - x * ex - y * ey - z * ez,
+                    x * c + w * ex + y * ez - z * ey,
+                    y * c + w * ey + z * ex - x * ez,
+                    z * c + w * ez + x * ey - y * ex,
+                )
+            out[f, j, 0] = w
+            out[f, j, 1] = x
+            out[f, j, 2] = y
+            out[f, j, 3] = z
+
+
+def euler_channels_to_quat(values, rot_idx, rot_axis):
+    """Quaternions ``(F, J, 4)`` from Euler channels in degrees.
+
+    values: (F, C) float64 channel values; rot_idx: (J, 3) int64 column of each rotation
+    channel in file order (-1 where a joint has fewer than 3); rot_axis: (J, 3) int64 axis
+    (0, 1, 2) of each. The rotation of joint j is the product of its elementary rotations in
+    channel order (intrinsic Euler angles, the BVH rule).
+    """
+    nf = values.shape[0]
+    nj = rot_idx.shape[0]
+    half = np.empty((nf, nj, 3))
+    gather_half_angles(values, rot_idx, half)
+    s = np.empty_like(half)
+    c = np.empty_like(half)
+    sincos_deg(half.reshape(-1), s.reshape(-1), c.reshape(-1))
+    axis_vec = np.zeros((nj, 3, 3))
+    for j in range(nj):
+        for k in range(3):
+            axis_vec[j, k, rot_axis[j, k]] = 1.0
+    out = np.empty((nf, nj, 4))
+    compose_axis_quats(s, c, axis_vec, out)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def fk_positions(rot, root_pos, trans, use_trans, offsets, parents, out):
+    """World joint positions.
+
+    rot: (F, J, 4) unit local rotations; root_pos: (F, 3) translation of joint 0; trans:
+    (F, J, 3) local translations used for joints > 0 when ``use_trans`` (else ``offsets``
+    (J, 3)); parents: (J,) parent-before-child; out: (F, J, 3).
+    """
+    nf = rot.shape[0]
+    nj = rot.shape[1]
+    wq = np.empty((nj, 4))
+    for f in range(nf):
+        for j in range(nj):
+            qw = rot[f, j, 0]
+            qx = rot[f, j, 1]
+            qy = rot[f, j, 2]
+            qz = rot[f, j, 3]
+            if j == 0:
+                tx = root_pos[f, 0]
+                ty = root_pos[f, 1]
+                tz = root_pos[f, 2]
+            elif use_trans:
+                tx = trans[f, j, 0]
+                ty = trans[f, j, 1]
+                tz = trans[f, j, 2]
+            else:
+                tx = offsets[j, 0]
+                ty = offsets[j, 1]
+                tz = offsets[j, 2]
+            p = parents[j]
+            if p < 0:
+                out[f, j, 0] = tx
+                out[f, j, 1] = ty
+                out[f, j, 2] = tz
+                wq[j, 0] = qw
+                wq[j, 1] = qx
+                wq[j, 2] = qy
+                wq[j, 3] = qz
+            else:
+                pw = wq[p, 0]
+                px = wq[p, 1]
+                py = wq[p, 2]
+                pz = wq[p, 3]
+                # rotate t by the parent's world rotation: t + 2w(u x t) + 2u x (u x t)
+                cx = 2.0 * (py * tz - pz * ty)
+                cy = 2.0 * (pz * tx - px * tz)
+                cz = 2.0 * (px * ty - py * tx)
+                out[f, j, 0] = out[f, p, 0] + tx + pw * cx + (py * cz - pz * cy)
+                out[f, j, 1] = out[f, p, 1] + ty + pw * cy + (pz * cx - px * cz)
+                out[f, j, 2] = out[f, p, 2] + tz + pw * cz + (px * cy - py * cx)
+                wq[j, 0] = pw * qw - px * qx - py * qy - pz * qz
+                wq[j, 1] = pw * qx + px * qw + py * qz - pz * qy
+                wq[j, 2] = pw * qy - px * qz + py * qw + pz * qx
+                wq[j, 3] = pw * qz + px * qy - py * qx + pz * qw
+
+
+@njit(cache=True, nogil=True)
+def fk_frames(rot, root_pos, trans, use_trans, offsets, parents, out_r, out_p):
+    """World segment frames: out_r (F, J, 3, 3) rotation matrices, out_p (F, J, 3) origins.
+    Arguments as for :func:`fk_positions`."""
+    nf = rot.shape[0]
+    nj = rot.shape[1]
+    for f in range(nf):
+        for j in range(nj):
+            w = rot[f, j, 0]
+            x = rot[f, j, 1]
+            y = rot[f, j, 2]
+            z = rot[f, j, 3]
+            l00 = 1.0 - 2.0 * (y * y + z * z)
+            l01 = 2.0 * (x * y - w * z)
+            l02 = 2.0 * (x * z + w * y)
+            l10 = 2.0 * (x * y + w * z)
+            l11 = 1.0 - 2.0 * (x * x + z * z)
+            l12 = 2.0 * (y * z - w * x)
+            l20 = 2.0 * (x * z - w * y)
+            l21 = 2.0 * (y * z + w * x)
+            l22 = 1.0 - 2.0 * (x * x + y * y)
+            if j == 0:
+                tx = root_pos[f, 0]
+                ty = root_pos[f, 1]
+                tz = root_pos[f, 2]
+            elif use_trans:
+                tx = trans[f, j, 0]
+                ty = trans[f, j, 1]
+                tz = trans[f, j, 2]
+            else:
+                tx = offsets[j, 0]
+                ty = offsets[j, 1]
+                tz = offsets[j, 2]
+            p = parents[j]
+            if p < 0:
+                out_p[f, j, 0] = tx
+                out_p[f, j, 1] = ty
+                out_p[f, j, 2] = tz
+                out_r[f, j, 0, 0] = l00
+                out_r[f, j, 0, 1] = l01
+                out_r[f, j, 0, 2] = l02
+                out_r[f, j, 1, 0] = l10
+                out_r[f, j, 1, 1] = l11
+                out_r[f, j, 1, 2] = l12
+                out_r[f, j, 2, 0] = l20
+                out_r[f, j, 2, 1] = l21
+                out_r[f, j, 2, 2] = l22
+            else:
+                for r in range(3):
+                    a0 = out_r[f, p, r, 0]
+                    a1 = out_r[f, p, r, 1]
+                    a2 = out_r[f, p, r, 2]
+                    out_p[f, j, r] = out_p[f, p, r] + a0 * tx + a1 * ty + a2 * tz
+                    out_r[f, j, r, 0] = a0 * l00 + a1 * l10 + a2 * l20
+                    out_r[f, j, r, 1] = a0 * l01 + a1 * l11 + a2 * l21
+                    out_r[f, j, r, 2] = a0 * l02 + a1 * l12 + a2 * l22

@@ -1,0 +1,889 @@
+"""Postures and motions: per-frame state that references an immutable :class:`Skeleton`.
+
+* :class:`Posture`: one pose: root position, root orientation and a rotation per joint.
+* :class:`Motion`: postures at a fixed frame interval, stored as arrays (frames x joints).
+* :class:`KeyframeMotion`: key postures at key times, with optional per-joint key times,
+  sampled by slerp between keys.
+
+Storage (all read-only numpy arrays, float64):
+
+* ``rotations``: ``(F, J, 4)`` unit quaternions (w, x, y, z), local to the parent segment;
+  ``rotations[:, 0]`` is the root orientation.
+* ``root_positions``: ``(F, 3)`` world position of joint 0 (it replaces the root's offset).
+* ``translations``: ``None``, or ``(F, J, 3)`` local translations of every joint, used in place
+  of the skeleton's offsets for joints > 0 (skeletons whose files animate joint positions).
+
+Time is in seconds. Frame ``i`` of a motion is at ``i * frame_time``; its duration is
+``(F - 1) * frame_time``. Sampling between frames slerps rotations and interpolates positions
+linearly; ``mode="clamp"`` holds the ends, ``mode="loop"`` wraps time into ``[0, duration)``.
+Operations return new objects; nothing modifies its input.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import kinematics
+from .errors import AnimkitWarning, MotionError
+from .rotations import (
+    quat_between,
+    quat_identity,
+    quat_mul,
+    quat_slerp,
+    quat_unroll,
+)
+from .skeleton import Skeleton
+
+__all__ = ["KeyframeMotion", "Motion", "Posture", "SampleMode", "Track", "up_axis_matrix"]
+
+SampleMode = Literal["clamp", "loop"]
+
+_UP = 1  # animkit is Y-up
+
+
+def _frozen(a: ArrayLike, shape: tuple[int, ...], what: str, copy: bool = True) -> NDArray:
+    try:
+        arr = np.array(a, dtype=np.float64, copy=copy) if copy else np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise MotionError(f"{what}: not a numeric array ({exc})") from None
+    if arr.shape != shape:
+        raise MotionError(f"{what} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise MotionError(f"{what} has a non-finite value at index {tuple(int(i) for i in bad)}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _unit_quats(a: ArrayLike, shape: tuple[int, ...], what: str) -> NDArray:
+    arr = _frozen(a, shape, what)
+    n = np.sqrt(np.einsum("...i,...i->...", arr, arr))
+    if np.any(n < 1e-12):
+        bad = np.argwhere(n < 1e-12)[0]
+        raise MotionError(f"{what} has a zero quaternion at index {tuple(int(i) for i in bad)}")
+    if np.any(np.abs(n - 1.0) > 1e-12):
+        arr = arr / n[..., None]
+        arr.setflags(write=False)
+    return arr
+
+
+def _check_mode(mode: str) -> None:
+    if mode not in ("clamp", "loop"):
+        raise MotionError(f"mode must be 'clamp' or 'loop', got {mode!r}")
+
+
+class Posture:
+    """One pose of a skeleton.
+
+    Args:
+        skeleton: the skeleton it poses.
+        rotations: ``(J, 4)`` local joint rotations (w, x, y, z); ``rotations[0]`` is the root
+            orientation.
+        root_position: ``(3,)`` world position of the root joint.
+        translations: optional ``(J, 3)`` local joint translations replacing the offsets of
+            joints > 0.
+    """
+
+    __slots__ = ("_root_position", "_rotations", "_skeleton", "_translations")
+
+    def __init__(
+        self,
+        skeleton: Skeleton,
+        rotations: ArrayLike,
+        root_position: ArrayLike,
+        translations: ArrayLike | None = None,
+    ) -> None:
+        j = len(skeleton)
+        self._skeleton = skeleton
+        self._rotations = _unit_quats(rotations, (j, 4), "posture rotations")
+        self._root_position = _frozen(root_position, (3,), "posture root_position")
+        self._translations = (
+            None if translations is None else _frozen(translations, (j, 3), "posture translations")
+        )
+
+    @classmethod
+    def rest(cls, skeleton: Skeleton) -> Posture:
+        """The rest pose: identity rotations, root at its offset."""
+        return cls(skeleton, quat_identity(len(skeleton)), skeleton.offsets[0])
+
+    @property
+    def skeleton(self) -> Skeleton:
+        return self._skeleton
+
+    @property
+    def rotations(self) -> NDArray[np.float64]:
+        """``(J, 4)`` local rotations, root orientation first."""
+        return self._rotations
+
+    @property
+    def joint_rotations(self) -> NDArray[np.float64]:
+        return self._rotations
+
+    @property
+    def root_orientation(self) -> NDArray[np.float64]:
+        """``(4,)`` root orientation (``rotations[0]``)."""
+        return self._rotations[0]
+
+    @property
+    def root_position(self) -> NDArray[np.float64]:
+        return self._root_position
+
+    @property
+    def translations(self) -> NDArray[np.float64] | None:
+        return self._translations
+
+    def forward_kinematics(self) -> kinematics.SegmentFrames:
+        """World frames ``(J, 3, 3)`` and positions ``(J, 3)`` of the segments."""
+        return kinematics.forward_kinematics(self)
+
+    def joint_positions(self) -> NDArray[np.float64]:
+        """``(J, 3)`` world joint positions."""
+        return kinematics.joint_positions_arrays(
+            self._skeleton, self._rotations, self._root_position, self._translations
+        )
+
+    def end_site_positions(self) -> NDArray[np.float64]:
+        """``(E, 3)`` world end-site positions."""
+        return kinematics.end_site_positions(self._skeleton, self.forward_kinematics())
+
+    def __repr__(self) -> str:
+        return f"<Posture of {self._skeleton!r}>"
+
+
+class Motion:
+    """Postures of one skeleton at a fixed frame interval.
+
+    Args:
+        skeleton: the skeleton.
+        rotations: ``(F, J, 4)`` local rotations (normalised here).
+        root_positions: ``(F, 3)`` world root positions.
+        frame_time: seconds between frames (> 0).
+        translations: optional ``(F, J, 3)`` local translations of all joints (see module doc).
+        name: a label (file stem for loaded motions).
+        source: provenance kept by loaders (e.g. the BVH channel values, so that writing an
+            unmodified motion reproduces the file's Euler angles); derived motions drop it.
+    """
+
+    __slots__ = (
+        "_frame_time",
+        "_name",
+        "_root_positions",
+        "_rotations",
+        "_skeleton",
+        "_source",
+        "_translations",
+    )
+
+    def __init__(
+        self,
+        skeleton: Skeleton,
+        rotations: ArrayLike,
+        root_positions: ArrayLike,
+        frame_time: float,
+        *,
+        translations: ArrayLike | None = None,
+        name: str = "",
+        source: Any = None,
+    ) -> None:
+        if not isinstance(skeleton, Skeleton):
+            raise MotionError(f"skeleton must be a Skeleton, got {type(skeleton).__name__}")
+        j = len(skeleton)
+        rot = np.asarray(rotations)
+        if rot.ndim != 3:
+            raise MotionError(f"rotations must have shape (frames, {j}, 4), got {rot.shape}")
+        f = rot.shape[0]
+        try:
+            ft = float(frame_time)
+        except (TypeError, ValueError):
+            raise MotionError(f"frame_time must be a number, got {frame_time!r}") from None
+        if not np.isfinite(ft) or ft <= 0:
+            raise MotionError(
+                f"frame_time must be a positive number of seconds, got {frame_time!r}"
+            )
+        self._skeleton = skeleton
+        self._rotations = _unit_quats(rot, (f, j, 4), "rotations")
+        self._root_positions = _frozen(root_positions, (f, 3), "root_positions")
+        self._translations = (
+            None if translations is None else _frozen(translations, (f, j, 3), "translations")
+        )
+        self._frame_time = ft
+        self._name = str(name)
+        self._source = source
+
+    # ---------------------------------------------------------------- attributes
+
+    @property
+    def skeleton(self) -> Skeleton:
+        return self._skeleton
+
+    @property
+    def rotations(self) -> NDArray[np.float64]:
+        """``(F, J, 4)`` local rotations (w, x, y, z)."""
+        return self._rotations
+
+    @property
+    def root_positions(self) -> NDArray[np.float64]:
+        """``(F, 3)`` world root positions."""
+        return self._root_positions
+
+    @property
+    def root_orientations(self) -> NDArray[np.float64]:
+        """``(F, 4)`` root orientations."""
+        return self._rotations[:, 0]
+
+    @property
+    def translations(self) -> NDArray[np.float64] | None:
+        """``None`` or ``(F, J, 3)`` animated local translations."""
+        return self._translations
+
+    @property
+    def frame_time(self) -> float:
+        """Seconds between frames."""
+        return self._frame_time
+
+    @property
+    def fps(self) -> float:
+        return 1.0 / self._frame_time
+
+    @property
+    def num_frames(self) -> int:
+        return self._rotations.shape[0]
+
+    frame_count = num_frames
+
+    def __len__(self) -> int:
+        return self._rotations.shape[0]
+
+    @property
+    def duration(self) -> float:
+        """``(F - 1) * frame_time`` seconds."""
+        return max(self.num_frames - 1, 0) * self._frame_time
+
+    @property
+    def times(self) -> NDArray[np.float64]:
+        """``(F,)`` time of each frame in seconds."""
+        return np.arange(self.num_frames) * self._frame_time
+
+    @property
+    def name(self) -> str:
+        return self._name
+
+    @property
+    def source(self) -> Any:
+        return self._source
+
+    def local_translations(self) -> NDArray[np.float64]:
+        """``(F, J, 3)`` local translation of every joint (root: its position)."""
+        if self._translations is not None:
+            t = np.array(self._translations)
+        else:
+            t = np.broadcast_to(
+                self._skeleton.offsets, (self.num_frames, len(self._skeleton), 3)
+            ).copy()
+        t[:, 0] = self._root_positions
+        return t
+
+    def replace(self, **changes: Any) -> Motion:
+        """A new motion with some of ``skeleton, rotations, root_positions, frame_time,
+        translations, name`` replaced (the provenance ``source`` is dropped)."""
+        kw = dict(
+            skeleton=self._skeleton,
+            rotations=self._rotations,
+            root_positions=self._root_positions,
+            frame_time=self._frame_time,
+            translations=self._translations,
+            name=self._name,
+        )
+        unknown = set(changes) - set(kw)
+        if unknown:
+            raise MotionError(f"unknown Motion fields: {sorted(unknown)}")
+        kw.update(changes)
+        return Motion(**kw)
+
+    def __repr__(self) -> str:
+        nm = f" {self._name!r}" if self._name else ""
+        return (
+            f"<Motion{nm}: {self.num_frames} frames at {self.fps:.6g} fps, "
+            f"{len(self._skeleton)} joints>"
+        )
+
+    # ---------------------------------------------------------------- postures and sampling
+
+    def posture(self, frame: int) -> Posture:
+        """The posture at frame index ``frame`` (negative counts from the end)."""
+        f = self.num_frames
+        if not -f <= frame < f:
+            raise MotionError(f"frame {frame} out of range for a motion of {f} frames")
+        tr = None if self._translations is None else self._translations[frame]
+        return Posture(self._skeleton, self._rotations[frame], self._root_positions[frame], tr)
+
+    def _frame_coordinates(self, times: NDArray, mode: str) -> tuple[NDArray, NDArray, NDArray]:
+        _check_mode(mode)
+        f = self.num_frames
+        if f == 0:
+            raise MotionError("cannot sample a motion with no frames")
+        if not np.all(np.isfinite(times)):
+            raise MotionError("sample times must be finite")
+        if f == 1:
+            z = np.zeros(times.shape, dtype=np.int64)
+            return z, z, np.zeros(times.shape)
+        u = times / self._frame_time
+        if mode == "loop":
+            u = np.mod(u, f - 1)
+        u = np.clip(u, 0.0, f - 1)
+        i0 = np.minimum(np.floor(u).astype(np.int64), f - 2)
+        return i0, i0 + 1, u - i0
+
+    def sample(self, times: ArrayLike, mode: SampleMode = "clamp") -> Motion:
+        """A motion whose frames are this one sampled at ``times`` (seconds, ``(T,)``); its
+        frame time is the mean spacing of ``times`` (or this motion's for a single time)."""
+        t = np.atleast_1d(np.asarray(times, dtype=np.float64))
+        rot, root, tr = self._sample_arrays(t, mode)
+        ft = float(np.mean(np.diff(t))) if t.size > 1 else self._frame_time
+        if not ft > 0:
+            ft = self._frame_time
+        return Motion(self._skeleton, rot, root, ft, translations=tr, name=self._name)
+
+    def _sample_arrays(self, t: NDArray, mode: str) -> tuple[NDArray, NDArray, NDArray | None]:
+        i0, i1, a = self._frame_coordinates(t, mode)
+        rot = quat_slerp(self._rotations[i0], self._rotations[i1], a[..., None])
+        root = self._root_positions[i0] + a[..., None] * (
+            self._root_positions[i1] - self._root_positions[i0]
+        )
+        tr = None
+        if self._translations is not None:
+            tr = self._translations[i0] + a[..., None, None] * (
+                self._translations[i1] - self._translations[i0]
+            )
+        return rot, root, tr
+
+    def posture_at(self, t: float, mode: SampleMode = "clamp") -> Posture:
+        """The posture at time ``t`` seconds, interpolated between frames."""
+        rot, root, tr = self._sample_arrays(np.array([float(t)]), mode)
+        return Posture(self._skeleton, rot[0], root[0], None if tr is None else tr[0])
+
+    # ---------------------------------------------------------------- editing
+
+    def __getitem__(self, index: slice | int) -> Motion | Posture:
+        """``motion[i]`` is a :class:`Posture`; ``motion[a:b:s]`` a motion of those frames
+        (frame time multiplied by the step)."""
+        if isinstance(index, slice):
+            start, stop, step = index.indices(self.num_frames)
+            if step <= 0:
+                raise MotionError("motion slices need a positive step")
+            sl = slice(start, stop, step)
+            tr = None if self._translations is None else self._translations[sl]
+            return Motion(
+                self._skeleton,
+                self._rotations[sl],
+                self._root_positions[sl],
+                self._frame_time * step,
+                translations=tr,
+                name=self._name,
+            )
+        if isinstance(index, (int, np.integer)):
+            return self.posture(int(index))
+        raise TypeError("motion indices must be integers or slices")
+
+    def resample(self, fps: float) -> Motion:
+        """The same motion at another frame rate (frames per second), spanning the same
+        duration; new frames are interpolated."""
+        fps = float(fps)
+        if not np.isfinite(fps) or fps <= 0:
+            raise MotionError(f"fps must be positive, got {fps}")
+        dt = 1.0 / fps
+        n = int(np.floor(self.duration / dt + 1e-9)) + 1
+        rot, root, tr = self._sample_arrays(np.arange(n) * dt, "clamp")
+        return Motion(self._skeleton, rot, root, dt, translations=tr, name=self._name)
+
+    @staticmethod
+    def concatenate(motions: Sequence[Motion], name: str | None = None) -> Motion:
+        """Frames of ``motions`` one after the other (no alignment; see the connection and
+        transition operations for that). All must share the skeleton and the frame time."""
+        motions = list(motions)
+        if not motions:
+            raise MotionError("concatenate needs at least one motion")
+        first = motions[0]
+        for m in motions[1:]:
+            if not (m.skeleton is first.skeleton or m.skeleton.is_equivalent(first.skeleton)):
+                raise MotionError(
+                    f"cannot concatenate motions of different skeletons ({m.skeleton!r} vs "
+                    f"{first.skeleton!r})"
+                )
+            if abs(m.frame_time - first.frame_time) > 1e-9 * first.frame_time:
+                raise MotionError(
+                    f"cannot concatenate motions with frame times {first.frame_time} and "
+                    f"{m.frame_time}; resample one first"
+                )
+        any_tr = any(m.translations is not None for m in motions)
+        tr = None
+        if any_tr:
+            tr = np.concatenate([m.local_translations() for m in motions])
+        return Motion(
+            first.skeleton,
+            np.concatenate([m.rotations for m in motions]),
+            np.concatenate([m.root_positions for m in motions]),
+            first.frame_time,
+            translations=tr,
+            name=first.name if name is None else name,
+        )
+
+    def mirror(self, axis: str = "x", pairs: ArrayLike | None = None) -> Motion:
+        """The left/right mirror image: reflected across the plane through the origin normal
+        to ``axis`` (``"x"`` for a Y-up character that faces +Z), with left and right joints
+        swapped (``pairs``: ``(J,)`` counterpart index, default from the names).
+
+        Local rotations are mirrored as ``q = (w, v) -> (w, -M v)`` with ``M`` the reflection;
+        this is exact when the skeleton is itself symmetric (a joint's offset is the mirror of
+        its counterpart's). A warning is given when it is not.
+        """
+        a = "xyz".index(axis.lower()) if isinstance(axis, str) and axis.lower() in "xyz" else None
+        if a is None or len(axis) != 1:
+            raise MotionError(f"mirror axis must be 'x', 'y' or 'z', got {axis!r}")
+        sk = self._skeleton
+        perm = sk.mirror_indices() if pairs is None else np.asarray(pairs, dtype=np.int64)
+        if perm.shape != (len(sk),) or not np.array_equal(np.sort(perm), np.arange(len(sk))):
+            raise MotionError("mirror pairs must be a permutation of the joint indices")
+        m = np.ones(3)
+        m[a] = -1.0
+        off = sk.offsets
+        err = np.abs(off[perm][1:] * m - off[1:]).max() if len(sk) > 1 else 0.0
+        if err > 1e-3 * max(sk.height(), 1e-12):
+            warnings.warn(
+                f"mirror: skeleton {sk.name!r} is not left/right symmetric about the {axis} "
+                f"plane (offsets differ by up to {err:.4g}); the mirrored motion is approximate",
+                AnimkitWarning,
+                stacklevel=2,
+            )
+        qm = np.concatenate([[1.0], -m])  # (w, -M v)
+        rot = self._rotations[:, perm] * qm
+        root = self._root_positions * m
+        tr = None if self._translations is None else self._translations[:, perm] * m
+        return Motion(sk, rot, root, self._frame_time, translations=tr, name=self._name)
+
+    def scaled(self, factor: float) -> Motion:
+        """Every length (offsets, root positions, translations) multiplied by ``factor``."""
+        sk = self._skeleton.scaled(factor)
+        f = float(factor)
+        tr = None if self._translations is None else self._translations * f
+        return Motion(
+            sk,
+            self._rotations,
+            self._root_positions * f,
+            self._frame_time,
+            translations=tr,
+            name=self._name,
+        )
+
+    def transformed(self, matrix: ArrayLike) -> Motion:
+        """The motion expressed in other axes: a change of basis by the rotation ``matrix``
+        ``(3, 3)`` applied to offsets, positions and (by conjugation) every local rotation, so
+        that world positions become ``matrix @ x`` and the rest pose turns with them."""
+        from .rotations import matrix_to_quat, quat_conjugate
+
+        m = np.asarray(matrix, dtype=np.float64)
+        if (
+            m.shape != (3, 3)
+            or not np.allclose(m @ m.T, np.eye(3), atol=1e-9)
+            or np.linalg.det(m) < 0
+        ):
+            raise MotionError("transformed() needs a proper rotation matrix (3, 3)")
+        q = matrix_to_quat(m)
+        rot = quat_mul(quat_mul(q, self._rotations), quat_conjugate(q))
+        tr = None if self._translations is None else self._translations @ m.T
+        return Motion(
+            self._skeleton.transformed(m),
+            rot,
+            self._root_positions @ m.T,
+            self._frame_time,
+            translations=tr,
+            name=self._name,
+        )
+
+    def converted(self, *, scale: float | None = None, up: str | None = None) -> Motion:
+        """Convert units and axes at a file boundary: multiply lengths by ``scale`` and turn
+        the file's ``up`` axis (``"x"``, ``"y"``, ``"z"``) into animkit's +Y. Returns ``self``
+        when there is nothing to do (keeping the file provenance)."""
+        out = self
+        if scale is not None and float(scale) != 1.0:
+            out = out.scaled(scale)
+        if up is not None:
+            m = up_axis_matrix(up)
+            if not np.array_equal(m, np.eye(3)):
+                out = out.transformed(m)
+        return out
+
+    # ---------------------------------------------------------------- kinematics
+
+    def forward_kinematics(self) -> kinematics.SegmentFrames:
+        """World segment frames: rotations ``(F, J, 3, 3)``, positions ``(F, J, 3)``."""
+        return kinematics.forward_kinematics(self)
+
+    def joint_positions(self) -> NDArray[np.float64]:
+        """``(F, J, 3)`` world joint positions in joint (file) order."""
+        return kinematics.joint_positions_arrays(
+            self._skeleton, self._rotations, self._root_positions, self._translations
+        )
+
+    def end_site_positions(self) -> NDArray[np.float64]:
+        """``(F, E, 3)`` world end-site positions."""
+        return kinematics.end_site_positions(self._skeleton, self.forward_kinematics())
+
+    def joint_velocities(self) -> NDArray[np.float64]:
+        """``(F, J, 3)`` world joint velocities in units per second."""
+        return kinematics.joint_velocities(self.joint_positions(), self._frame_time)
+
+    def root_trajectory(self) -> NDArray[np.float64]:
+        """``(F, 3)`` root positions projected on the ground (the up component set to 0)."""
+        p = np.array(self._root_positions)
+        p[:, _UP] = 0.0
+        return p
+
+    def forward_axis(self) -> NDArray[np.float64]:
+        """``(3,)`` the direction the character faces in its root frame at rest, estimated from
+        left/right joint pairs near the root (``left - right`` crossed with up); ``+Z`` if the
+        skeleton has no such pairs."""
+        sk = self._skeleton
+        perm = sk.mirror_indices()
+        rest = sk.rest_positions() - sk.rest_positions()[0]
+        lefts = [i for i in range(len(sk)) if perm[i] != i and "l" == _side(sk.names[i])]
+        if lefts:
+            # the pair closest to the root in the tree (hips), by depth
+            depth = np.zeros(len(sk), dtype=int)
+            for i in range(1, len(sk)):
+                depth[i] = depth[sk.parents[i]] + 1 if sk.parents[i] >= 0 else 0
+            i = min(lefts, key=lambda k: (depth[k], k))
+            lateral = rest[i] - rest[perm[i]]
+            lateral[_UP] = 0.0
+            if np.linalg.norm(lateral) > 1e-9:
+                fwd = np.cross(lateral, np.eye(3)[_UP])
+                return fwd / np.linalg.norm(fwd)
+        return np.array([0.0, 0.0, 1.0])
+
+    def facing_directions(self, forward: ArrayLike | None = None) -> NDArray[np.float64]:
+        """``(F, 3)`` unit horizontal direction the character faces in each frame: the root's
+        ``forward`` axis (default :meth:`forward_axis`) turned by the root orientation and
+        projected on the ground."""
+        from .rotations import quat_apply
+
+        fwd = self.forward_axis() if forward is None else np.asarray(forward, dtype=np.float64)
+        d = quat_apply(self._rotations[:, 0], fwd)
+        d[:, _UP] = 0.0
+        n = np.linalg.norm(d, axis=-1, keepdims=True)
+        return np.where(n > 1e-9, d / np.where(n > 1e-9, n, 1.0), fwd * np.array([1, 0, 1]))
+
+    def facing_rotations(self, forward: ArrayLike | None = None) -> NDArray[np.float64]:
+        """``(F, 4)`` rotations about the up axis taking the rest facing to each frame's
+        facing direction (the heading; used for root-relative, facing-frame transforms)."""
+        fwd = self.forward_axis() if forward is None else np.asarray(forward, dtype=np.float64)
+        f0 = np.array(fwd, dtype=np.float64)
+        f0[_UP] = 0.0
+        q = quat_between(np.broadcast_to(f0, (self.num_frames, 3)), self.facing_directions(fwd))
+        return quat_unroll(q, axis=0)
+
+
+def up_axis_matrix(up: str) -> NDArray[np.float64]:
+    """The rotation taking a file's ``up`` axis to animkit's +Y: ``"y"`` is the identity,
+    ``"z"`` is -90 degrees about X (``(x, y, z) -> (x, z, -y)``, the Blender/Z-up to Y-up
+    conversion), ``"x"`` is +90 degrees about Z (``(x, y, z) -> (-y, x, z)``)."""
+    key = str(up).lower().lstrip("+")
+    mats = {
+        "y": np.eye(3),
+        "z": np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]]),
+        "x": np.array([[0, -1.0, 0], [1.0, 0, 0], [0, 0, 1.0]]),
+    }
+    if key not in mats:
+        raise MotionError(f"up axis must be 'x', 'y' or 'z', got {up!r}")
+    return mats[key]
+
+
+def _side(name: str) -> str | None:
+    from .skeleton import _swap_side
+
+    other = _swap_side(name)
+    if other is None:
+        return None
+    low = name.lower()
+    if "left" in low:
+        return "l"
+    if "right" in low:
+        return "r"
+    # prefix/suffix letters: the letter that differs from the counterpart
+    for a, b in zip(name, other, strict=False):
+        if a != b:
+            return a.lower()
+    return None
+
+
+# ------------------------------------------------------------------------------------------
+# Keyframes
+# ------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Track:
+    """Keys of one quantity: ``times (K,)`` strictly increasing seconds, ``values (K, D)``."""
+
+    times: NDArray[np.float64]
+    values: NDArray[np.float64]
+
+    @staticmethod
+    def make(times: ArrayLike, values: ArrayLike, dim: int, what: str) -> Track:
+        t = np.atleast_1d(np.array(times, dtype=np.float64))
+        if t.ndim != 1 or t.size == 0:
+            raise MotionError(f"{what}: key times must be a non-empty 1-D array")
+        if not np.all(np.isfinite(t)):
+            raise MotionError(f"{what}: key times must be finite")
+        if np.any(np.diff(t) <= 0):
+            raise MotionError(f"{what}: key times must be strictly increasing")
+        v = _frozen(values, (t.size, dim), f"{what} values")
+        if dim == 4:
+            v = _unit_quats(v, (t.size, 4), f"{what} values")
+            v = quat_unroll(v, axis=0)
+            v.setflags(write=False)
+        t.setflags(write=False)
+        return Track(t, v)
+
+    def segment_coords(self, t: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        k = self.times.size
+        if k == 1:
+            z = np.zeros(t.shape, dtype=np.int64)
+            return z, z, np.zeros(t.shape)
+        i = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, k - 2)
+        span = self.times[i + 1] - self.times[i]
+        a = np.clip((t - self.times[i]) / span, 0.0, 1.0)
+        return i, i + 1, a
+
+
+Interpolation = Literal["linear", "step"]
+
+
+class KeyframeMotion:
+    """A motion given by key postures at key times.
+
+    Each joint's rotation, the root position and (optionally) each joint's translation is a
+    :class:`Track` with its own key times, so per-joint key times are allowed. Between keys
+    rotations are slerped (shortest arc) and positions interpolated linearly
+    (``interpolation="linear"``), or held (``"step"``). Before the first and after the last key
+    a track holds its end values.
+
+    Args:
+        skeleton: the skeleton.
+        key_times: ``(K,)`` strictly increasing key times in seconds, shared by all tracks.
+        rotations: ``(K, J, 4)`` key rotations.
+        root_positions: ``(K, 3)`` key root positions.
+        translations: optional ``(K, J, 3)`` key local translations.
+        name: a label.
+        interpolation: ``"linear"`` (slerp) or ``"step"``.
+
+    Use :meth:`from_tracks` for per-joint key times and :meth:`from_motion` to take keys from a
+    motion's frames.
+    """
+
+    __slots__ = ("_interp", "_name", "_root", "_rot", "_skeleton", "_trans")
+
+    def __init__(
+        self,
+        skeleton: Skeleton,
+        key_times: ArrayLike,
+        rotations: ArrayLike,
+        root_positions: ArrayLike,
+        *,
+        translations: ArrayLike | None = None,
+        name: str = "",
+        interpolation: Interpolation = "linear",
+    ) -> None:
+        j = len(skeleton)
+        t = np.atleast_1d(np.asarray(key_times, dtype=np.float64))
+        rot = np.asarray(rotations, dtype=np.float64)
+        if rot.shape != (t.size, j, 4):
+            raise MotionError(f"key rotations must have shape ({t.size}, {j}, 4), got {rot.shape}")
+        root = np.asarray(root_positions, dtype=np.float64)
+        rot_tracks = [Track.make(t, rot[:, i], 4, f"joint {skeleton.names[i]!r}") for i in range(j)]
+        root_track = Track.make(t, root, 3, "root positions")
+        tr_tracks = None
+        if translations is not None:
+            tr = np.asarray(translations, dtype=np.float64)
+            if tr.shape != (t.size, j, 3):
+                raise MotionError(f"key translations must have shape ({t.size}, {j}, 3)")
+            tr_tracks = tuple(Track.make(t, tr[:, i], 3, f"translation {i}") for i in range(j))
+        self._init(skeleton, tuple(rot_tracks), root_track, tr_tracks, name, interpolation)
+
+    def _init(self, skeleton, rot, root, trans, name, interpolation) -> None:
+        if interpolation not in ("linear", "step"):
+            raise MotionError(f"interpolation must be 'linear' or 'step', got {interpolation!r}")
+        self._skeleton = skeleton
+        self._rot = rot
+        self._root = root
+        self._trans = trans
+        self._name = str(name)
+        self._interp = interpolation
+
+    @classmethod
+    def from_tracks(
+        cls,
+        skeleton: Skeleton,
+        rotations: Mapping[str | int, tuple[ArrayLike, ArrayLike]],
+        root_positions: tuple[ArrayLike, ArrayLike],
+        *,
+        translations: Mapping[str | int, tuple[ArrayLike, ArrayLike]] | None = None,
+        name: str = "",
+        interpolation: Interpolation = "linear",
+    ) -> KeyframeMotion:
+        """Per-joint key times: ``rotations`` maps a joint (name or index) to ``(times (K,),
+        quats (K, 4))``; joints left out keep the identity rotation. ``root_positions`` is
+        ``(times, (K, 3))``; ``translations`` maps joints to ``(times, (K, 3))`` (others use
+        their offsets)."""
+        j = len(skeleton)
+        tracks: list[Track | None] = [None] * j
+        for key, (t, q) in rotations.items():
+            i = skeleton.index(key)
+            tracks[i] = Track.make(t, q, 4, f"joint {skeleton.names[i]!r}")
+        root = Track.make(*root_positions, 3, "root positions")
+        t0 = root.times[:1]
+        for i in range(j):
+            if tracks[i] is None:
+                tracks[i] = Track.make(t0, quat_identity(1), 4, f"joint {skeleton.names[i]!r}")
+        tr_tracks = None
+        if translations:
+            trl: list[Track] = [
+                Track.make(t0, skeleton.offsets[i][None], 3, f"translation {i}") for i in range(j)
+            ]
+            for key, (t, v) in translations.items():
+                i = skeleton.index(key)
+                trl[i] = Track.make(t, v, 3, f"translation of {skeleton.names[i]!r}")
+            tr_tracks = tuple(trl)
+        obj = cls.__new__(cls)
+        obj._init(skeleton, tuple(tracks), root, tr_tracks, name, interpolation)
+        return obj
+
+    @classmethod
+    def from_motion(
+        cls, motion: Motion, key_frames: ArrayLike, name: str | None = None
+    ) -> KeyframeMotion:
+        """Keys at the given frame indices of ``motion`` (times are those frames' times)."""
+        idx = np.asarray(key_frames, dtype=np.int64)
+        if idx.ndim != 1 or idx.size == 0:
+            raise MotionError("key_frames must be a non-empty list of frame indices")
+        if np.any(idx < 0) or np.any(idx >= motion.num_frames):
+            raise MotionError(f"key frame out of range for {motion.num_frames} frames")
+        tr = None if motion.translations is None else motion.translations[idx]
+        return cls(
+            motion.skeleton,
+            idx * motion.frame_time,
+            motion.rotations[idx],
+            motion.root_positions[idx],
+            translations=tr,
+            name=motion.name if name is None else name,
+        )
+
+    @property
+    def skeleton(self) -> Skeleton:
+        return self._skeleton
+
+    @property
+    def name(self) -> str:
+        return self._name
+
+    @property
+    def interpolation(self) -> str:
+        return self._interp
+
+    @property
+    def rotation_tracks(self) -> tuple[Track, ...]:
+        return self._rot
+
+    @property
+    def root_track(self) -> Track:
+        return self._root
+
+    @property
+    def translation_tracks(self) -> tuple[Track, ...] | None:
+        return self._trans
+
+    def _all_tracks(self) -> list[Track]:
+        return [*self._rot, self._root, *(self._trans or ())]
+
+    @property
+    def key_times(self) -> NDArray[np.float64]:
+        """All key times of all tracks, sorted and unique."""
+        return np.unique(np.concatenate([t.times for t in self._all_tracks()]))
+
+    @property
+    def start_time(self) -> float:
+        return float(min(t.times[0] for t in self._all_tracks()))
+
+    @property
+    def end_time(self) -> float:
+        return float(max(t.times[-1] for t in self._all_tracks()))
+
+    @property
+    def duration(self) -> float:
+        return self.end_time - self.start_time
+
+    def _wrap(self, t: NDArray, mode: str) -> NDArray:
+        _check_mode(mode)
+        if not np.all(np.isfinite(t)):
+            raise MotionError("sample times must be finite")
+        if mode == "loop" and self.duration > 0:
+            return self.start_time + np.mod(t - self.start_time, self.duration)
+        return t
+
+    def _sample_quat(self, track: Track, t: NDArray) -> NDArray:
+        i0, i1, a = track.segment_coords(t)
+        if self._interp == "step":
+            return track.values[np.where(a >= 1.0, i1, i0)]
+        return quat_slerp(track.values[i0], track.values[i1], a)
+
+    def _sample_vec(self, track: Track, t: NDArray) -> NDArray:
+        i0, i1, a = track.segment_coords(t)
+        if self._interp == "step":
+            return track.values[np.where(a >= 1.0, i1, i0)]
+        return track.values[i0] + a[:, None] * (track.values[i1] - track.values[i0])
+
+    def sample_arrays(
+        self, times: ArrayLike, mode: SampleMode = "clamp"
+    ) -> tuple[NDArray, NDArray, NDArray | None]:
+        """``(rotations (T, J, 4), root_positions (T, 3), translations (T, J, 3) or None)``
+        at ``times`` seconds."""
+        t = self._wrap(np.atleast_1d(np.asarray(times, dtype=np.float64)), mode)
+        rot = np.stack([self._sample_quat(tr, t) for tr in self._rot], axis=1)
+        root = self._sample_vec(self._root, t)
+        trans = None
+        if self._trans is not None:
+            trans = np.stack([self._sample_vec(tr, t) for tr in self._trans], axis=1)
+        return rot, root, trans
+
+    def posture_at(self, t: float, mode: SampleMode = "clamp") -> Posture:
+        """The posture at time ``t`` seconds."""
+        rot, root, tr = self.sample_arrays([float(t)], mode)
+        return Posture(self._skeleton, rot[0], root[0], None if tr is None else tr[0])
+
+    def to_motion(
+        self, fps: float = 30.0, *, start: float | None = None, end: float | None = None
+    ) -> Motion:
+        """Sample at ``fps`` frames per second from ``start`` to ``end`` (default: first to last
+        key, the last key included when it falls on the frame grid)."""
+        fps = float(fps)
+        if not np.isfinite(fps) or fps <= 0:
+            raise MotionError(f"fps must be positive, got {fps}")
+        t0 = self.start_time if start is None else float(start)
+        t1 = self.end_time if end is None else float(end)
+        dt = 1.0 / fps
+        n = int(np.floor((t1 - t0) / dt + 1e-9)) + 1
+        times = t0 + np.arange(max(n, 1)) * dt
+        rot, root, tr = self.sample_arrays(times)
+        return Motion(self._skeleton, rot, root, dt, translations=tr, name=self._name)
+
+    def __repr__(self) -> str:
+        nm = f" {self._name!r}" if self._name else ""
+        return (
+            f"<KeyframeMotion{nm}: {self.key_times.size} key times over {self.duration:.4g} s, "
+            f"{len(self._skeleton)} joints>"
+        )

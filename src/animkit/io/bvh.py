@@ -84,6 +84,7 @@ class _Tokens:
         self.lines = [line.split() for line in text.split("\n")]
         self.li = 0  # line index
         self.ti = 0  # token index within the line
+        self.last = 1  # line number of the last token taken
         self._skip()
 
     def _skip(self) -> None:
@@ -93,6 +94,7 @@ class _Tokens:
 
     @property
     def lineno(self) -> int:
+        """Line of the next token (or the last line at the end)."""
         return min(self.li, len(self.lines) - 1) + 1
 
     def at_end(self) -> bool:
@@ -105,6 +107,7 @@ class _Tokens:
         if self.at_end():
             raise self.error(f"unexpected end of the hierarchy, expected {expected}")
         tok = self.lines[self.li][self.ti]
+        self.last = self.li + 1
         self.ti += 1
         self._skip()
         return tok
@@ -113,13 +116,15 @@ class _Tokens:
         if self.at_end():
             return []
         rest = self.lines[self.li][self.ti :]
+        self.last = self.li + 1
         self.li += 1
         self.ti = 0
         self._skip()
         return rest
 
     def error(self, reason: str, field: str | None = None) -> ParseError:
-        return ParseError(reason, self.path, self.lineno, field)
+        """An error at the last token taken."""
+        return ParseError(reason, self.path, self.last, field)
 
 
 class _Node:
@@ -255,7 +260,7 @@ def _parse_hierarchy(text: str, path: str | None) -> list[_Node]:
         elif key == "MOTION":
             raise toks.error("MOTION inside the hierarchy (missing '}')", "MOTION")
         else:
-            expected = "ROOT" if not stack else "JOINT, End Site, OFFSET, CHANNELS or '}'"
+            expected = "ROOT or MOTION" if not stack else "JOINT, End Site, OFFSET, CHANNELS or '}'"
             raise toks.error(f"unexpected {tok!r}, expected {expected}")
     if stack:
         raise toks.error(f"unexpected end of the hierarchy: {len(stack)} block(s) not closed", "}")
@@ -342,13 +347,15 @@ def parse_bvh(
         )
     header = data[: m.start()]
     nodes = _parse_hierarchy(_decode(header), spath)
-    line = header.count(b"\n") + 2  # line after MOTION
-    pos = m.end()
+    n_header_lines = header.count(b"\n")
 
+    def line_of(offset: int) -> int:  # 1-based line of a byte offset after the hierarchy
+        return n_header_lines + data.count(b"\n", m.start(), offset) + 1
+
+    pos = m.end()
     fm = _FRAMES_RE.match(data, pos)
     if fm is None or not data[pos : fm.end()].strip().lower().startswith(b"frames"):
-        raise ParseError("expected 'Frames: <count>'", spath, line, "Frames")
-    line += data.count(b"\n", pos, fm.end()) - (1 if data[fm.end() - 1 : fm.end()] == b"\n" else 0)
+        raise ParseError("expected 'Frames: <count>'", spath, line_of(pos) + 1, "Frames")
     try:
         n_header = int(fm.group(1))
         if n_header < 0:
@@ -357,15 +364,14 @@ def parse_bvh(
         raise ParseError(
             f"frame count must be a non-negative integer, got {fm.group(1).decode('latin-1')!r}",
             spath,
-            line,
+            line_of(fm.start(1)),
             "Frames",
         ) from None
-    line += 1
     pos = fm.end()
     tm = _FTIME_RE.match(data, pos)
     if tm is None or not data[pos : tm.end()].strip().lower().startswith(b"frame"):
-        raise ParseError("expected 'Frame Time: <seconds>'", spath, line, "Frame Time")
-    line += data.count(b"\n", pos, tm.end()) - (1 if data[tm.end() - 1 : tm.end()] == b"\n" else 0)
+        raise ParseError("expected 'Frame Time: <seconds>'", spath, line_of(pos), "Frame Time")
+    line = line_of(tm.start(1))
     try:
         frame_time = float(tm.group(1))
     except ValueError:
@@ -389,7 +395,7 @@ def parse_bvh(
             stacklevel=2,
         )
         frame_time = _DEFAULT_FRAME_TIME
-    first_data_line = line + 1
+    first_data_line = line_of(tm.end())
     body = data[tm.end() :]
 
     names = _unique_names(nodes, spath)

@@ -1,0 +1,312 @@
+"""The ``animkit`` command: a thin layer over the library.
+
+    animkit info FILE                     describe a motion file
+    animkit convert IN OUT [options]      BVH/ASF-AMC -> BVH with unit, rate, order, axis changes
+    animkit positions IN -o OUT [options] world joint positions to CSV, NPZ or JSON
+
+A file that cannot be read gives one message naming the file, line and what was expected, and
+exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+import sys
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+
+from . import __version__
+from .errors import AnimkitError
+from .io import load, save
+from .io._atomic import atomic_write_bytes, atomic_write_text
+from .motion import Motion
+
+__all__ = ["main"]
+
+EXIT_ERROR = 2
+
+
+class _UsageError(AnimkitError):
+    pass
+
+
+def _format_of(path: str) -> str:
+    if path.startswith("builtin:"):
+        return "built-in keyframe motion (sampled at 30 fps)"
+    ext = os.path.splitext(path)[1].lower()
+    return {".bvh": "BVH", ".amc": "ASF/AMC (Acclaim)", ".asf": "ASF skeleton (Acclaim)"}.get(
+        ext, ext
+    )
+
+
+def _load(path: str, args: argparse.Namespace, collected: list[str]) -> Motion:
+    opts = {}
+    if getattr(args, "position_mode", None) and path.lower().endswith(".bvh"):
+        opts["position_mode"] = args.position_mode
+    if getattr(args, "asf", None) and path.lower().endswith(".amc"):
+        opts["asf"] = args.asf
+    if getattr(args, "amc_fps", None) and path.lower().endswith(".amc"):
+        opts["fps"] = args.amc_fps
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        motion = load(path, **opts)
+    for w in caught:
+        collected.append(str(w.message))
+    return motion
+
+
+def _convert_options(motion: Motion, args: argparse.Namespace) -> Motion:
+    scale = getattr(args, "scale", None)
+    up = getattr(args, "up", None)
+    if scale is not None and not (np.isfinite(scale) and scale > 0):
+        raise _UsageError(f"--scale must be a positive number, got {scale}")
+    motion = motion.converted(scale=scale, up=up)
+    fps = getattr(args, "fps", None)
+    if fps is not None:
+        if not (np.isfinite(fps) and fps > 0):
+            raise _UsageError(f"--fps must be a positive number, got {fps}")
+        motion = motion.resample(fps)
+    return motion
+
+
+def _print_warnings(collected: list[str]) -> None:
+    for w in collected:
+        print(f"animkit: warning: {w}", file=sys.stderr)
+
+
+# ---------------------------------------------------------------------------- commands
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from .info import describe_motion
+
+    for k, path in enumerate(args.files):
+        collected: list[str] = []
+        motion = _load(path, args, collected)
+        if k:
+            print()
+        print(describe_motion(motion, path, _format_of(path), collected).text())
+    return 0
+
+
+def cmd_convert(args: argparse.Namespace) -> int:
+    collected: list[str] = []
+    motion = _load(args.input, args, collected)
+    motion = _convert_options(motion, args)
+    ext = os.path.splitext(args.output)[1].lower()
+    if ext != ".bvh":
+        raise _UsageError(
+            f"cannot write {ext or 'files without an extension'}; convert writes .bvh"
+        )
+    opts = {}
+    if args.rotation_order:
+        order = args.rotation_order.upper()
+        if len(order) != 3 or sorted(order) != ["X", "Y", "Z"]:
+            raise _UsageError(
+                f"--rotation-order must be a permutation of XYZ, got {args.rotation_order!r}"
+            )
+        opts["rotation_order"] = order
+    _print_warnings(collected)
+    save(motion, args.output, **opts)
+    print(
+        f"wrote {args.output}: {motion.num_frames} frames, {len(motion.skeleton)} joints, "
+        f"{motion.fps:.6g} fps"
+    )
+    return 0
+
+
+def _parse_frames(spec: str | None, n: int) -> np.ndarray:
+    if spec is None:
+        return np.arange(n)
+    out: list[int] = []
+    for part in spec.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        try:
+            if ":" in part:
+                bits = [int(b) if b.strip() else None for b in part.split(":")]
+                if len(bits) > 3:
+                    raise ValueError
+                out.extend(range(n)[slice(*bits)])
+            else:
+                out.append(int(part))
+        except ValueError:
+            raise _UsageError(
+                f"--frames: {part!r} is not a frame index or a:b[:step] range"
+            ) from None
+    idx = np.array(out, dtype=np.int64)
+    bad = idx[(idx < -n) | (idx >= n)]
+    if bad.size:
+        raise _UsageError(
+            f"--frames: frame {int(bad[0])} is out of range (the motion has {n} frames)"
+        )
+    return idx % n if n else idx
+
+
+def cmd_positions(args: argparse.Namespace) -> int:
+    collected: list[str] = []
+    motion = _load(args.input, args, collected)
+    motion = _convert_options(motion, args)
+    frames = _parse_frames(args.frames, motion.num_frames)
+    names = list(motion.skeleton.names)
+    pos = motion.joint_positions()[frames]
+    es_names = list(motion.skeleton.end_site_names)
+    es = motion.end_site_positions()[frames] if args.end_sites else None
+    if es is not None:
+        es_names = [
+            n or f"{motion.skeleton.names[p]}_End"
+            for n, p in zip(es_names, motion.skeleton.end_site_parents, strict=True)
+        ]
+    times = frames * motion.frame_time
+    out = args.output
+    ext = os.path.splitext(out)[1].lower()
+    if ext == ".json":
+        doc = {"joints": names, "frames": frames.tolist(), "positions": pos.tolist()}
+        if es is not None:
+            doc["end_sites"] = es_names
+            doc["end_site_positions"] = es.tolist()
+        atomic_write_text(out, json.dumps(doc))
+    elif ext == ".csv":
+        cols = ["frame", "time"]
+        all_names = names + (es_names if es is not None else [])
+        for n in all_names:
+            cols += [f"{n}.x", f"{n}.y", f"{n}.z"]
+        data = pos.reshape(len(frames), -1)
+        if es is not None:
+            data = np.concatenate([data, es.reshape(len(frames), -1)], axis=1)
+        table = np.column_stack([frames, times, data]) if len(frames) else np.zeros((0, len(cols)))
+        buf = io.StringIO()
+        buf.write(",".join(_csv_field(c) for c in cols) + "\n")
+        fmt = ",".join(["%d", "%.9g"] + ["%.9g"] * data.shape[1])
+        np.savetxt(buf, table, fmt=fmt, delimiter=",")
+        atomic_write_text(out, buf.getvalue())
+    elif ext == ".npz":
+        buf = io.BytesIO()
+        arrays = {"joints": np.array(names), "frames": frames, "times": times, "positions": pos}
+        if es is not None:
+            arrays["end_sites"] = np.array(es_names)
+            arrays["end_site_positions"] = es
+        np.savez_compressed(buf, **arrays)
+        atomic_write_bytes(out, buf.getvalue())
+    else:
+        raise _UsageError(f"output must end in .csv, .npz or .json, got {out!r}")
+    _print_warnings(collected)
+    print(
+        f"wrote {out}: {len(frames)} frames x {len(names)} joints"
+        + (f" + {len(es_names)} end sites" if es is not None else "")
+    )
+    return 0
+
+
+def _csv_field(s: str) -> str:
+    return '"' + s.replace('"', '""') + '"' if any(c in s for c in ',"\n') else s
+
+
+# ---------------------------------------------------------------------------- parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="animkit",
+        description="Skeletal character animation: inspect, convert and evaluate motion files.",
+    )
+    p.add_argument("--version", action="version", version=f"animkit {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def add_read_options(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument(
+            "--position-mode",
+            choices=["replace", "add"],
+            help="BVH position channels replace the OFFSET (default) or add to it",
+        )
+        sp.add_argument("--asf", help="skeleton (.asf) for an .amc file (default: found beside it)")
+        sp.add_argument("--amc-fps", type=float, help="frame rate of an .amc file (default 120)")
+
+    def add_transform_options(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--scale", type=float, help="multiply every length (0.01: cm -> m)")
+        sp.add_argument(
+            "--up",
+            choices=["x", "y", "z"],
+            help="the input's up axis, turned into +Y (z: Z-up files)",
+        )
+
+    sp = sub.add_parser(
+        "info",
+        help="describe motion files",
+        description="Skeleton tree, channels, frames, frame time, duration, "
+        "height and units estimate, warnings.",
+    )
+    sp.add_argument(
+        "files",
+        nargs="+",
+        metavar="FILE",
+        help="a .bvh, .amc or .asf file, or builtin:NAME (walk, run, idle, wave, jump)",
+    )
+    add_read_options(sp)
+    sp.set_defaults(func=cmd_info)
+
+    sp = sub.add_parser(
+        "convert",
+        help="convert a motion to BVH",
+        description="Read IN (BVH, ASF/AMC or builtin:NAME) and write OUT as BVH.",
+    )
+    sp.add_argument("input", metavar="IN")
+    sp.add_argument("output", metavar="OUT")
+    add_read_options(sp)
+    add_transform_options(sp)
+    sp.add_argument("--fps", type=float, help="resample to this frame rate")
+    sp.add_argument("--rotation-order", help="write every joint's rotation in this order, e.g. ZXY")
+    sp.set_defaults(func=cmd_convert)
+
+    sp = sub.add_parser(
+        "positions",
+        help="world joint positions to CSV, NPZ or JSON",
+        description="World joint positions in the file's own units and axes "
+        'unless --scale/--up are given. JSON: {"joints": [...], '
+        '"frames": [...], "positions": [frame][joint][x, y, z]}.',
+    )
+    sp.add_argument("input", metavar="IN")
+    sp.add_argument(
+        "-o", "--output", required=True, metavar="OUT", help="output file: .csv, .npz or .json"
+    )
+    sp.add_argument("--frames", help="frame indices: 0,10,20 or ranges a:b[:step]")
+    sp.add_argument("--end-sites", action="store_true", help="also write end-site positions")
+    add_read_options(sp)
+    add_transform_options(sp)
+    sp.set_defaults(func=cmd_positions)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except AnimkitError as exc:
+        print(f"animkit: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"animkit: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:  # a bug: report it without a traceback unless asked
+        if os.environ.get("ANIMKIT_DEBUG"):
+            raise
+        print(
+            f"animkit: internal error: {type(exc).__name__}: {exc} "
+            "(set ANIMKIT_DEBUG=1 for the traceback)",
+            file=sys.stderr,
+        )
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

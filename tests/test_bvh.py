@@ -203,7 +203,7 @@ def test_simple_file_semantics():
     assert np.allclose(p[1, 0], [1, 10, 0])
     es = m.end_site_positions()
     # chest Z 90: local +Y -> -X; then root Y 90: -X -> +Z
-    assert np.allclose(es[1, 0], [1, 15, 0] + np.array([0.0, 0.0, 3.0]), atol=1e-12)
+    assert np.allclose(es[1, 0], [1.0, 15.0, 3.0], atol=1e-12)
 
 
 @pytest.mark.parametrize("eol", ["\n", "\r\n", "\r"])

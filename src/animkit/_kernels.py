@@ -105,22 +105,31 @@ def sincos_deg(x, s_out, c_out):
 
 @njit(cache=True, nogil=True)
 def gather_half_angles(values, rot_idx, out):
-    """out[f, j, k] = values[f, rot_idx[j, k]] / 2, or 0 where rot_idx is -1."""
+    """out[f, j, k] = values[f, rot_idx[j, k]] / 2, or 0 where rot_idx is -1. Angles of 1e9
+    degrees and more are first reduced exactly (fmod 360) so the polynomial stays accurate."""
     nf = values.shape[0]
     nj = rot_idx.shape[0]
     for f in range(nf):
         for j in range(nj):
             for k in range(3):
                 c = rot_idx[j, k]
-                out[f, j, k] = 0.5 * values[f, c] if c >= 0 else 0.0
+                if c < 0:
+                    out[f, j, k] = 0.0
+                else:
+                    a = values[f, c]
+                    if abs(a) >= 1e9:
+                        a = np.fmod(a, 360.0)
+                    out[f, j, k] = 0.5 * a
 
 
 @njit(cache=True, nogil=True)
-def compose_axis_quats(s_half, c_half, axis_vec, out):
-    """out[f, j] = e(0) * e(1) * e(2) with e(k) = (c, s * axis_vec[j, k]) (Hamilton product).
+def compose_axis_quats(s_half, c_half, rot_axis, out):
+    """out[f, j] = e(0) * e(1) * e(2), e(k) = (c, s along axis rot_axis[j, k]) (Hamilton).
 
-    s_half, c_half: (F, J, 3) sin/cos of the half angles; axis_vec: (J, 3, 3) unit axis of each
-    elementary rotation; out: (F, J, 4).
+    s_half, c_half: (F, J, 3) sin/cos of the half angles (0 and 1 for absent channels);
+    rot_axis: (J, 3) axis 0/1/2 of each elementary rotation; out: (F, J, 4). A product with an
+    axis-aligned quaternion needs 8 multiplications; the branch on the axis follows the same
+    pattern for every frame, so it predicts well (faster than a branch-free general product).
     """
     nf = s_half.shape[0]
     nj = s_half.shape[1]
@@ -131,21 +140,37 @@ def compose_axis_quats(s_half, c_half, axis_vec, out):
             y = 0.0
             z = 0.0
             for k in range(3):
-                s = s_half[f, j, k]
-                c = c_half[f, j, k]
-                ex = axis_vec[j, k, 0] * s
-                ey = axis_vec[j, k, 1] * s
-                ez = axis_vec[j, k, 2] * s
-                w, x, y, z = (
-                    w * c - x * ex - y * ey - z * ez,
-                    x * c + w * ex + y * ez - z * ey,
-                    y * c + w * ey + z * ex - x * ez,
-                    z * c + w * ez + x * ey - y * ex,
-                )
+                sn = s_half[f, j, k]
+                cs = c_half[f, j, k]
+                ax = rot_axis[j, k]
+                if ax == 0:
+                    w, x, y, z = w * cs - x * sn, x * cs + w * sn, y * cs + z * sn, z * cs - y * sn
+                elif ax == 1:
+                    w, x, y, z = w * cs - y * sn, x * cs - z * sn, y * cs + w * sn, z * cs + x * sn
+                else:
+                    w, x, y, z = w * cs - z * sn, x * cs + y * sn, y * cs - x * sn, z * cs + w * sn
             out[f, j, 0] = w
             out[f, j, 1] = x
             out[f, j, 2] = y
             out[f, j, 3] = z
+
+
+_CHUNK = 512  # frames per block: the scratch arrays stay in L2 cache and are reused
+
+
+@njit(cache=True, nogil=True)
+def _euler_blocks(values, rot_idx, rot_axis, out):
+    nf = values.shape[0]
+    nj = rot_idx.shape[0]
+    half = np.empty((_CHUNK, nj, 3))
+    s = np.empty((_CHUNK, nj, 3))
+    c = np.empty((_CHUNK, nj, 3))
+    for f0 in range(0, nf, _CHUNK):
+        f1 = min(f0 + _CHUNK, nf)
+        n = f1 - f0
+        gather_half_angles(values[f0:f1], rot_idx, half[:n])
+        sincos_deg(half[:n].reshape(-1), s[:n].reshape(-1), c[:n].reshape(-1))
+        compose_axis_quats(s[:n], c[:n], rot_axis, out[f0:f1])
 
 
 def euler_channels_to_quat(values, rot_idx, rot_axis):
@@ -154,21 +179,11 @@ def euler_channels_to_quat(values, rot_idx, rot_axis):
     values: (F, C) float64 channel values; rot_idx: (J, 3) int64 column of each rotation
     channel in file order (-1 where a joint has fewer than 3); rot_axis: (J, 3) int64 axis
     (0, 1, 2) of each. The rotation of joint j is the product of its elementary rotations in
-    channel order (intrinsic Euler angles, the BVH rule).
+    channel order (intrinsic Euler angles, the BVH rule). Works in blocks of frames so the
+    intermediate sines and cosines never leave the cache.
     """
-    nf = values.shape[0]
-    nj = rot_idx.shape[0]
-    half = np.empty((nf, nj, 3))
-    gather_half_angles(values, rot_idx, half)
-    s = np.empty_like(half)
-    c = np.empty_like(half)
-    sincos_deg(half.reshape(-1), s.reshape(-1), c.reshape(-1))
-    axis_vec = np.zeros((nj, 3, 3))
-    for j in range(nj):
-        for k in range(3):
-            axis_vec[j, k, rot_axis[j, k]] = 1.0
-    out = np.empty((nf, nj, 4))
-    compose_axis_quats(s, c, axis_vec, out)
+    out = np.empty((values.shape[0], rot_idx.shape[0], 4))
+    _euler_blocks(values, rot_idx, rot_axis, out)
     return out
 
 

@@ -216,6 +216,33 @@ class Motion:
         self._name = str(name)
         self._source = source
 
+    @classmethod
+    def _from_owned(
+        cls,
+        skeleton: Skeleton,
+        rotations: NDArray,
+        root_positions: NDArray,
+        frame_time: float,
+        *,
+        translations: NDArray | None = None,
+        name: str = "",
+        source: Any = None,
+    ) -> Motion:
+        """Internal constructor for arrays the caller has just made and checked (float64,
+        right shapes, finite, unit quaternions): they are taken over without a copy."""
+        obj = cls.__new__(cls)
+        for a in (rotations, root_positions, translations):
+            if a is not None:
+                a.setflags(write=False)
+        obj._skeleton = skeleton
+        obj._rotations = rotations
+        obj._root_positions = root_positions
+        obj._translations = translations
+        obj._frame_time = float(frame_time)
+        obj._name = str(name)
+        obj._source = source
+        return obj
+
     # ---------------------------------------------------------------- attributes
 
     @property

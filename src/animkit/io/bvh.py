@@ -293,6 +293,7 @@ def _unique_names(nodes: list[_Node], path: str | None) -> list[str]:
     return out
 
 
+_NONBLANK = re.compile(rb"\S")
 _MOTION_RE = re.compile(rb"^[ \t]*MOTION[ \t]*$", re.M | re.I)
 _FRAMES_RE = re.compile(rb"[ \t\n]*Frames[ \t]*:?[ \t]*([^\s]*)[ \t]*(?:\n|\Z)", re.I)
 _FTIME_RE = re.compile(rb"[ \t\n]*Frame[ \t]*Time[ \t]*:?[ \t]*([^\s]*)[ \t]*(?:\n|\Z)", re.I)
@@ -335,7 +336,7 @@ def parse_bvh(
         raise ParseError("binary data (NUL byte): not a BVH text file", spath, line)
     if b"\r" in data:
         data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
-    if not data.strip():
+    if _NONBLANK.search(data) is None:
         raise ParseError("empty file", spath, 1, "HIERARCHY")
 
     m = _MOTION_RE.search(data)
@@ -396,12 +397,12 @@ def parse_bvh(
         )
         frame_time = _DEFAULT_FRAME_TIME
     first_data_line = line_of(tm.end())
-    body = data[tm.end() :]
+    body_start = tm.end()
 
     names = _unique_names(nodes, spath)
     channels = [tuple(nd.channels or ()) for nd in nodes]
     n_channels = sum(len(c) for c in channels)
-    values = _parse_values(body, n_channels, n_header, spath, first_data_line)
+    values = _parse_values(data, body_start, n_channels, n_header, spath, first_data_line)
 
     skeleton = Skeleton(
         names,
@@ -417,7 +418,8 @@ def parse_bvh(
     )
     values.setflags(write=False)
     rot, root, trans = channels_to_arrays(skeleton, values, position_mode)
-    return Motion(
+    # The arrays are new and checked (finite values, unit quaternions by construction).
+    return Motion._from_owned(
         skeleton,
         rot,
         root,
@@ -429,25 +431,31 @@ def parse_bvh(
 
 
 def _parse_values(
-    body: bytes, n_channels: int, n_header: int, path: str | None, line0: int
+    data: bytes, start: int, n_channels: int, n_header: int, path: str | None, line0: int
 ) -> NDArray:
-    """(F, C) channel values from the text after 'Frame Time'."""
+    """(F, C) channel values from ``data[start:]``, the text after 'Frame Time'. The bulk
+    parse reads straight from ``data`` (no copy of the motion block)."""
+    blank = _NONBLANK.search(data, start) is None
     if n_channels == 0:
-        if body.strip():
+        if not blank:
             raise ParseError("motion data present but no joint has channels", path, line0)
         return np.zeros((n_header, 0))
-    if not body.strip():
+    body = None
+    if blank:
         values = np.zeros((0, n_channels))
     else:
+        stream = io.BytesIO(data)  # shares the bytes object's buffer
+        stream.seek(start)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                values = np.loadtxt(io.BytesIO(body), dtype=np.float64, comments=None, ndmin=2)
+                values = np.loadtxt(stream, dtype=np.float64, comments=None, ndmin=2)
         except ValueError:
+            body = data[start:]
             values = _diagnose_values(body, n_channels, path, line0)
     if values.shape[1] != n_channels:
         # consistent rows of the wrong width: report the first line
-        first = _nonblank_lines(body, limit=1)[0]
+        first = _nonblank_lines(data[start:] if body is None else body, limit=1)[0]
         raise ParseError(
             f"expected {n_channels} channel values per frame, got {values.shape[1]}",
             path,
@@ -456,7 +464,7 @@ def _parse_values(
         )
     if not np.all(np.isfinite(values)):
         r, c = (int(i) for i in np.argwhere(~np.isfinite(values))[0])
-        ln = _nonblank_lines(body, limit=r + 1)[r][0]
+        ln = _nonblank_lines(data[start:] if body is None else body, limit=r + 1)[r][0]
         raise ParseError(
             f"non-finite channel value ({values[r, c]}) in column {c + 1}",
             path,
@@ -556,10 +564,6 @@ def channels_to_arrays(
     ``rotations (F, J, 4), root_positions (F, 3), translations (F, J, 3) or None``."""
     rot_idx, rot_axis, pos_idx = channel_layout(skeleton)
     values = np.ascontiguousarray(values, dtype=np.float64)
-    rot_cols = rot_idx[rot_idx >= 0]
-    if rot_cols.size and np.abs(values[:, rot_cols]).max(initial=0.0) >= 1e9:
-        values = values.copy()
-        values[:, rot_cols] = np.fmod(values[:, rot_cols], 360.0)  # exact reduction
     rot = _kernels.euler_channels_to_quat(values, rot_idx, rot_axis)
     f = values.shape[0]
     offsets = skeleton.offsets

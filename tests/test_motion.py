@@ -1,0 +1,209 @@
+"""Postures, motions and keyframe motions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import animkit
+from animkit import AnimkitWarning, KeyframeMotion, Motion, MotionError
+from animkit import rotations as R
+from animkit.data import humanoid_skeleton, load_default
+
+
+@pytest.fixture(scope="module")
+def data():
+    return load_default()
+
+
+@pytest.fixture(scope="module")
+def walk(data):
+    return data.motion("walk", fps=30)
+
+
+def test_motion_basics(walk):
+    assert walk.num_frames == len(walk) == walk.frame_count
+    assert walk.fps == pytest.approx(30)
+    assert walk.duration == pytest.approx((len(walk) - 1) / 30)
+    assert walk.rotations.shape == (len(walk), 21, 4)
+    assert np.allclose(np.linalg.norm(walk.rotations, axis=-1), 1)
+    with pytest.raises(ValueError):
+        walk.rotations[0, 0, 0] = 2.0  # read-only
+    assert walk.joint_positions().shape == (len(walk), 21, 3)
+
+
+def test_constructor_validates():
+    sk = humanoid_skeleton()
+    q = R.quat_identity((3, len(sk)))
+    root = np.zeros((3, 3))
+    with pytest.raises(MotionError, match="shape"):
+        Motion(sk, q[:, :5], root, 0.1)
+    with pytest.raises(MotionError, match="non-finite"):
+        bad = q.copy()
+        bad[1, 2, 0] = np.nan
+        Motion(sk, bad, root, 0.1)
+    with pytest.raises(MotionError, match="zero quaternion"):
+        Motion(sk, np.zeros_like(q), root, 0.1)
+    with pytest.raises(MotionError, match="frame_time"):
+        Motion(sk, q, root, 0.0)
+    with pytest.raises(MotionError, match="root_positions"):
+        Motion(sk, q, np.zeros((2, 3)), 0.1)
+    # non-unit input is normalised, and the caller's array is not kept
+    scaled = q * 3.0
+    m = Motion(sk, scaled, root, 0.1)
+    assert np.allclose(m.rotations, q)
+    scaled[:] = 7
+    assert np.allclose(m.rotations, q)
+
+
+def test_sampling_interpolates_between_frames(walk):
+    t = 5.5 * walk.frame_time
+    p = walk.posture_at(t)
+    a, b = walk.posture(5), walk.posture(6)
+    assert np.allclose(p.root_position, 0.5 * (a.root_position + b.root_position))
+    mid = R.quat_slerp(a.rotations, b.rotations, 0.5)
+    assert np.allclose(np.abs(np.sum(p.rotations * mid, -1)), 1)
+    # exact at frames
+    assert np.allclose(walk.posture_at(7 * walk.frame_time).rotations, walk.rotations[7])
+    # clamp and loop
+    end = walk.posture_at(100.0)
+    assert np.allclose(end.root_position, walk.root_positions[-1])
+    start = walk.posture_at(-3.0)
+    assert np.allclose(start.root_position, walk.root_positions[0])
+    looped = walk.posture_at(walk.duration + 2 * walk.frame_time, mode="loop")
+    assert np.allclose(looped.root_position, walk.root_positions[2])
+    with pytest.raises(MotionError):
+        walk.posture_at(np.nan)
+    with pytest.raises(MotionError):
+        walk.posture_at(0.0, mode="bounce")
+
+
+def test_slicing_resampling_concatenation(walk):
+    part = walk[10:40:2]
+    assert isinstance(part, Motion) and len(part) == 15
+    assert part.frame_time == pytest.approx(2 * walk.frame_time)
+    assert np.allclose(part.rotations, walk.rotations[10:40:2])
+    assert isinstance(walk[3], animkit.Posture)
+    r = walk.resample(120)
+    assert r.frame_time == pytest.approx(1 / 120)
+    assert r.duration == pytest.approx(walk.duration)
+    assert np.allclose(r.rotations[::4], walk.rotations, atol=1e-9)
+    both = Motion.concatenate([walk[:10], walk[10:]])
+    assert np.allclose(both.rotations, walk.rotations)
+    with pytest.raises(MotionError, match="frame times"):
+        Motion.concatenate([walk, r])
+    other = animkit.load("builtin:idle")
+    with pytest.raises(MotionError, match="skeleton"):
+        Motion.concatenate([walk, other.replace(skeleton=other.skeleton.scaled(2))])
+
+
+def test_mirror(walk):
+    m = walk.mirror()
+    p = walk.joint_positions()
+    q = m.joint_positions()
+    perm = walk.skeleton.mirror_indices()
+    assert np.allclose(q[:, perm] * [-1, 1, 1], p, atol=1e-12)
+    assert np.allclose(m.mirror().rotations, walk.rotations)
+
+
+def test_mirror_warns_on_asymmetric_skeleton(walk):
+    sk = walk.skeleton
+    off = np.array(sk.offsets)
+    off[sk.index("left_thigh")] += [0.05, 0, 0]
+    bent = walk.replace(skeleton=animkit.Skeleton(sk.names, sk.parents, off))
+    with pytest.warns(AnimkitWarning, match="symmetric"):
+        bent.mirror()
+
+
+def test_root_trajectory_and_facing(walk, data):
+    traj = walk.root_trajectory()
+    assert np.allclose(traj[:, 1], 0)
+    assert traj[-1, 2] > 2.0  # walks forward along +Z
+    assert np.allclose(walk.forward_axis(), [0, 0, 1])
+    face = walk.facing_directions()
+    assert np.allclose(np.linalg.norm(face, axis=-1), 1)
+    assert np.all(face[:, 2] > 0.98)
+    # a motion turned 90 degrees about Y faces +X
+    turn = R.quat_from_axis_angle([0, 1, 0], np.pi / 2)
+    rot = np.array(walk.rotations)
+    rot[:, 0] = R.quat_mul(turn, rot[:, 0])
+    turned = walk.replace(rotations=rot)
+    assert np.all(turned.facing_directions()[:, 0] > 0.98)
+    yaw = turned.facing_rotations()
+    assert np.allclose(R.quat_apply(yaw, [0, 0, 1]), turned.facing_directions(), atol=1e-9)
+
+
+def test_keyframe_motion(data):
+    sk = data.skeleton
+    km = data.motions["wave"]
+    assert isinstance(km, KeyframeMotion)
+    # per-joint key times: the right arm has its own, denser keys
+    arm = km.rotation_tracks[sk.index("right_forearm")]
+    body = km.rotation_tracks[sk.index("spine")]
+    assert len(arm.times) > len(body.times)
+    assert not np.array_equal(arm.times, body.times)
+    # exactly the key at key times, slerp in between
+    t0, t1 = arm.times[3], arm.times[4]
+    p = km.posture_at(0.5 * (t0 + t1))
+    mid = R.quat_slerp(arm.values[3], arm.values[4], 0.5)
+    assert np.allclose(np.abs(np.sum(p.rotations[sk.index("right_forearm")] * mid)), 1)
+    assert np.allclose(
+        np.abs(np.sum(km.posture_at(t1).rotations[sk.index("right_forearm")] * arm.values[4])), 1
+    )
+    m = km.to_motion(fps=50)
+    assert m.frame_time == pytest.approx(0.02)
+    assert m.num_frames == round(km.duration * 50) + 1
+    assert np.allclose(m.posture(10).rotations, km.posture_at(0.2).rotations)
+
+
+def test_keyframes_from_motion_and_step(walk):
+    km = KeyframeMotion.from_motion(walk, [0, 10, 20])
+    assert np.allclose(km.key_times, [0, 10 * walk.frame_time, 20 * walk.frame_time])
+    assert np.allclose(km.posture_at(10 * walk.frame_time).rotations, walk.rotations[10])
+    step = KeyframeMotion(
+        walk.skeleton,
+        km.key_times,
+        walk.rotations[[0, 10, 20]],
+        walk.root_positions[[0, 10, 20]],
+        interpolation="step",
+    )
+    assert np.allclose(step.posture_at(5 * walk.frame_time).rotations, walk.rotations[0])
+    with pytest.raises(MotionError, match="increasing"):
+        KeyframeMotion(walk.skeleton, [0, 0, 1], walk.rotations[:3], walk.root_positions[:3])
+    loop = km.posture_at(km.duration + 10 * walk.frame_time, mode="loop")
+    assert np.allclose(loop.rotations, walk.rotations[10])
+
+
+def test_from_tracks_defaults():
+    sk = humanoid_skeleton()
+    q = R.quat_from_axis_angle([1, 0, 0], np.deg2rad([0.0, 90.0]))
+    km = KeyframeMotion.from_tracks(
+        sk, {"left_shin": ([0.0, 1.0], q)}, ([0.0, 2.0], [[0, 1, 0], [0, 1, 2]])
+    )
+    p = km.posture_at(0.5)
+    assert np.allclose(R.quat_angle(p.rotations[sk.index("left_shin")]), np.deg2rad(45))
+    assert np.allclose(p.rotations[sk.index("spine")], [1, 0, 0, 0])
+    assert np.allclose(p.root_position, [0, 1, 0.5])
+    assert km.duration == 2.0
+
+
+def test_builtin_motions(data):
+    assert {"walk", "idle", "wave"} <= set(data.motions)
+    sk = data.skeleton
+    for name, km in data.motions.items():
+        m = km.to_motion(30)
+        assert m.num_frames > 10, name
+        pos = m.joint_positions()
+        es = m.end_site_positions()
+        assert np.all(np.isfinite(pos))
+        # feet stay near the ground, head above the hips
+        toe = es[:, list(sk.end_site_names).index("left_toe_tip"), 1]
+        assert toe.min() > -0.15, name
+        assert np.all(pos[:, sk.index("head"), 1] > pos[:, 0, 1]), name
+    wave = data.motion("wave")
+    hand = wave.end_site_positions()[:, list(sk.end_site_names).index("right_fingertip")]
+    head = wave.joint_positions()[:, sk.index("head")]
+    assert hand[:, 1].max() > head[:, 1].max()  # the hand goes above the head
+    assert animkit.load("builtin:walk").num_frames == data.motion("walk").num_frames
+    with pytest.raises(animkit.ParseError, match="no built-in motion"):
+        animkit.load("builtin:moonwalk")

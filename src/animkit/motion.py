@@ -152,6 +152,9 @@ class Posture:
         """``(E, 3)`` world end-site positions."""
         return kinematics.end_site_positions(self._skeleton, self.forward_kinematics())
 
+    def __reduce__(self):
+        return (Posture, (self._skeleton, self._rotations, self._root_position, self._translations))
+
     def __repr__(self) -> str:
         return f"<Posture of {self._skeleton!r}>"
 
@@ -332,6 +335,21 @@ class Motion:
             raise MotionError(f"unknown Motion fields: {sorted(unknown)}")
         kw.update(changes)
         return Motion(**kw)
+
+    def __reduce__(self):
+        """Pickle (for worker processes) keeping the arrays read-only on the other side."""
+        return (
+            _rebuild_motion,
+            (
+                self._skeleton,
+                self._rotations,
+                self._root_positions,
+                self._frame_time,
+                self._translations,
+                self._name,
+                self._source,
+            ),
+        )
 
     def __repr__(self) -> str:
         nm = f" {self._name!r}" if self._name else ""
@@ -613,6 +631,18 @@ class Motion:
         f0[_UP] = 0.0
         q = quat_between(np.broadcast_to(f0, (self.num_frames, 3)), self.facing_directions(fwd))
         return quat_unroll(q, axis=0)
+
+
+def _rebuild_motion(skeleton, rotations, root_positions, frame_time, translations, name, source):
+    return Motion._from_owned(
+        skeleton,
+        np.array(rotations),
+        np.array(root_positions),
+        frame_time,
+        translations=None if translations is None else np.array(translations),
+        name=name,
+        source=source,
+    )
 
 
 def up_axis_matrix(up: str) -> NDArray[np.float64]:

@@ -573,6 +573,27 @@ class Skeleton:
             and np.allclose(self._end_site_offsets, other._end_site_offsets, atol=atol, rtol=0)
         )
 
+    def __reduce__(self):
+        """Pickle by rebuilding through the constructor (arrays come back read-only)."""
+        kw = dict(
+            channels=[j.channels for j in self._joints],
+            dof=[j.dof for j in self._joints],
+            axes=[j.axis for j in self._joints],
+            limits=[j.limits for j in self._joints],
+            rotation_orders=[j.rotation_order for j in self._joints],
+            end_sites=[
+                (n, int(p), o)
+                for n, p, o in zip(
+                    self._end_site_names,
+                    self._end_site_parents,
+                    self._end_site_offsets,
+                    strict=True,
+                )
+            ],
+            name=self._name,
+        )
+        return (_rebuild_skeleton, (self._names, self._parents, self._offsets, kw))
+
     def __repr__(self) -> str:
         nm = f" {self._name!r}" if self._name else ""
         return f"<Skeleton{nm}: {len(self)} joints, {self.num_end_sites} end sites>"
@@ -591,6 +612,10 @@ class Skeleton:
                     "  " * (depth[i] + 1) + f"<end site{' ' + es.name if es.name else ''}>"
                 )
         return "\n".join(lines)
+
+
+def _rebuild_skeleton(names, parents, offsets, kw) -> Skeleton:
+    return Skeleton(names, parents, offsets, **kw)
 
 
 _SIDE_WORDS = [

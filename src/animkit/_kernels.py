@@ -299,3 +299,67 @@ def fk_frames(rot, root_pos, trans, use_trans, offsets, parents, out_r, out_p):
                     out_r[f, j, r, 0] = a0 * l00 + a1 * l10 + a2 * l20
                     out_r[f, j, r, 1] = a0 * l01 + a1 * l11 + a2 * l21
                     out_r[f, j, r, 2] = a0 * l02 + a1 * l12 + a2 * l22
+
+
+@njit(cache=True, nogil=True)
+def fk_affine(rot, root_pos, trans, use_trans, scale, offsets, parents, out_m):
+    """World affine frames with per-joint scale: M_j = M_p @ T(t_j) @ R(q_j) @ S(s_j).
+
+    rot: (F, J, 4); root_pos: (F, 3); trans: (F, J, 3) used for joints > 0 when ``use_trans``
+    (else ``offsets``); scale: (F, J, 3); out_m: (F, J, 3, 4) linear part and translation.
+    """
+    nf = rot.shape[0]
+    nj = rot.shape[1]
+    for f in range(nf):
+        for j in range(nj):
+            w = rot[f, j, 0]
+            x = rot[f, j, 1]
+            y = rot[f, j, 2]
+            z = rot[f, j, 3]
+            sx = scale[f, j, 0]
+            sy = scale[f, j, 1]
+            sz = scale[f, j, 2]
+            l00 = (1.0 - 2.0 * (y * y + z * z)) * sx
+            l01 = 2.0 * (x * y - w * z) * sy
+            l02 = 2.0 * (x * z + w * y) * sz
+            l10 = 2.0 * (x * y + w * z) * sx
+            l11 = (1.0 - 2.0 * (x * x + z * z)) * sy
+            l12 = 2.0 * (y * z - w * x) * sz
+            l20 = 2.0 * (x * z - w * y) * sx
+            l21 = 2.0 * (y * z + w * x) * sy
+            l22 = (1.0 - 2.0 * (x * x + y * y)) * sz
+            if j == 0:
+                tx = root_pos[f, 0]
+                ty = root_pos[f, 1]
+                tz = root_pos[f, 2]
+            elif use_trans:
+                tx = trans[f, j, 0]
+                ty = trans[f, j, 1]
+                tz = trans[f, j, 2]
+            else:
+                tx = offsets[j, 0]
+                ty = offsets[j, 1]
+                tz = offsets[j, 2]
+            p = parents[j]
+            if p < 0:
+                out_m[f, j, 0, 0] = l00
+                out_m[f, j, 0, 1] = l01
+                out_m[f, j, 0, 2] = l02
+                out_m[f, j, 1, 0] = l10
+                out_m[f, j, 1, 1] = l11
+                out_m[f, j, 1, 2] = l12
+                out_m[f, j, 2, 0] = l20
+                out_m[f, j, 2, 1] = l21
+                out_m[f, j, 2, 2] = l22
+                out_m[f, j, 0, 3] = tx
+                out_m[f, j, 1, 3] = ty
+                out_m[f, j, 2, 3] = tz
+            else:
+                for r in range(3):
+                    a0 = out_m[f, p, r, 0]
+                    a1 = out_m[f, p, r, 1]
+                    a2 = out_m[f, p, r, 2]
+                    out_m[f, j, r, 3] = out_m[f, p, r, 3] + a0 * tx + a1 * ty + a2 * tz
+                    out_m[f, j, r, 0] = a0 * l00 + a1 * l10 + a2 * l20
+                    out_m[f, j, r, 1] = a0 * l01 + a1 * l11 + a2 * l21
+                    out_m[f, j, r, 2] = a0 * l02 + a1 * l12 + a2 * l22

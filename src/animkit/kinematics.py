@@ -49,7 +49,8 @@ class SegmentFrames:
 
     Attributes:
         rotations: ``(..., J, 3, 3)`` world orientation of each segment (columns are the
-            segment's axes in world coordinates).
+            segment's axes in world coordinates). For motions with joint scales (glTF) this is
+            the full linear part, rotation times scale.
         positions: ``(..., J, 3)`` world position of each segment frame's origin, i.e. of the
             joint at its root-side end.
     """
@@ -69,8 +70,11 @@ class SegmentFrames:
 
     @property
     def quaternions(self) -> NDArray[np.float64]:
-        """``(..., J, 4)`` world orientations as unit quaternions (w, x, y, z)."""
-        return matrix_to_quat(self.rotations)
+        """``(..., J, 4)`` world orientations as unit quaternions (w, x, y, z); any scale is
+        removed first."""
+        m = self.rotations
+        n = np.linalg.norm(m, axis=-2, keepdims=True)
+        return matrix_to_quat(m / np.where(n > 0, n, 1.0))
 
     def transform_points(self, segment: ArrayLike, points: ArrayLike) -> NDArray[np.float64]:
         """World positions of ``points (..., N, 3)`` fixed in segments ``segment (N,)``."""
@@ -85,7 +89,8 @@ def _prepare(
     rotations: ArrayLike,
     root_positions: ArrayLike,
     translations: ArrayLike | None,
-) -> tuple[NDArray, NDArray, NDArray, bool, tuple[int, ...]]:
+    scales: ArrayLike | None = None,
+) -> tuple[NDArray, NDArray, NDArray, bool, tuple[int, ...], NDArray | None]:
     j = len(skeleton)
     rot = np.asarray(rotations, dtype=np.float64)
     if rot.ndim < 2 or rot.shape[-2:] != (j, 4):
@@ -114,7 +119,21 @@ def _prepare(
             ) from None
         tr2 = np.ascontiguousarray(tr.reshape(n, j, 3))
         use = True
-    return rot2, rp2, tr2, use, lead
+    sc2 = None
+    if scales is not None:
+        sc = np.asarray(scales, dtype=np.float64)
+        try:
+            sc = np.broadcast_to(sc, (*lead, j, 3))
+        except ValueError:
+            raise MotionError(f"scales must have shape (..., {j}, 3), got {sc.shape}") from None
+        sc2 = np.ascontiguousarray(sc.reshape(n, j, 3))
+    return rot2, rp2, tr2, use, lead, sc2
+
+
+def _affine(skeleton, rot, rp, tr, use, sc) -> NDArray:
+    out = np.empty((rot.shape[0], rot.shape[1], 3, 4))
+    _kernels.fk_affine(rot, rp, tr, use, sc, skeleton.offsets, skeleton.parents, out)
+    return out
 
 
 def forward_kinematics_arrays(
@@ -122,6 +141,7 @@ def forward_kinematics_arrays(
     rotations: ArrayLike,
     root_positions: ArrayLike,
     translations: ArrayLike | None = None,
+    scales: ArrayLike | None = None,
 ) -> SegmentFrames:
     """World segment frames from local rotations.
 
@@ -131,9 +151,16 @@ def forward_kinematics_arrays(
         root_positions: ``(..., 3)`` world position of joint 0.
         translations: optional ``(..., J, 3)`` local translations replacing the offsets of
             joints > 0 (for skeletons with animated translations).
+        scales: optional ``(..., J, 3)`` local scale of each segment frame (glTF's ``S`` in
+            ``T R S``); it scales the segment's geometry and its children's offsets.
     """
-    rot, rp, tr, use, lead = _prepare(skeleton, rotations, root_positions, translations)
+    rot, rp, tr, use, lead, sc = _prepare(skeleton, rotations, root_positions, translations, scales)
     n, j = rot.shape[:2]
+    if sc is not None:
+        m = _affine(skeleton, rot, rp, tr, use, sc)
+        return SegmentFrames(
+            m[..., :3].reshape(*lead, j, 3, 3), np.ascontiguousarray(m[..., 3]).reshape(*lead, j, 3)
+        )
     out_r = np.empty((n, j, 3, 3))
     out_p = np.empty((n, j, 3))
     _kernels.fk_frames(rot, rp, tr, use, skeleton.offsets, skeleton.parents, out_r, out_p)
@@ -145,22 +172,27 @@ def joint_positions_arrays(
     rotations: ArrayLike,
     root_positions: ArrayLike,
     translations: ArrayLike | None = None,
+    scales: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
     """``(..., J, 3)`` world joint positions; arguments as :func:`forward_kinematics_arrays`.
     Cheaper than computing full frames."""
-    rot, rp, tr, use, lead = _prepare(skeleton, rotations, root_positions, translations)
+    rot, rp, tr, use, lead, sc = _prepare(skeleton, rotations, root_positions, translations, scales)
     n, j = rot.shape[:2]
+    if sc is not None:
+        return np.ascontiguousarray(_affine(skeleton, rot, rp, tr, use, sc)[..., 3]).reshape(
+            *lead, j, 3
+        )
     out = np.empty((n, j, 3))
     _kernels.fk_positions(rot, rp, tr, use, skeleton.offsets, skeleton.parents, out)
     return out.reshape(*lead, j, 3)
 
 
-def _state(obj: Any) -> tuple[Skeleton, NDArray, NDArray, NDArray | None]:
+def _state(obj: Any) -> tuple[Skeleton, NDArray, NDArray, NDArray | None, NDArray | None]:
     """Skeleton and arrays of a Motion or Posture."""
     if hasattr(obj, "root_positions"):
-        return obj.skeleton, obj.rotations, obj.root_positions, obj.translations
+        return obj.skeleton, obj.rotations, obj.root_positions, obj.translations, obj.scales
     if hasattr(obj, "root_position"):
-        return obj.skeleton, obj.rotations, obj.root_position, obj.translations
+        return obj.skeleton, obj.rotations, obj.root_position, obj.translations, obj.scales
     raise TypeError(f"expected a Motion or Posture, got {type(obj).__name__}")
 
 
@@ -193,6 +225,8 @@ def forward_kinematics_recursive(posture: Any) -> SegmentFrames:
     if rot.shape != (len(skeleton), 4):
         raise MotionError("forward_kinematics_recursive takes a single posture")
     mats = quat_to_matrix(rot)
+    if posture.scales is not None:
+        mats = mats * np.asarray(posture.scales)[:, None, :]  # R @ diag(s)
     trans = posture.translations
     out_r = np.zeros((len(skeleton), 3, 3))
     out_p = np.zeros((len(skeleton), 3))

@@ -12,6 +12,8 @@ Storage (all read-only numpy arrays, float64):
 * ``root_positions``: ``(F, 3)`` world position of joint 0 (it replaces the root's offset).
 * ``translations``: ``None``, or ``(F, J, 3)`` local translations of every joint, used in place
   of the skeleton's offsets for joints > 0 (skeletons whose files animate joint positions).
+* ``scales``: ``None``, or ``(F, J, 3)`` local scale of every segment frame (glTF's ``S``);
+  ``None`` means 1.
 
 Time is in seconds. Frame ``i`` of a motion is at ``i * frame_time``; its duration is
 ``(F - 1) * frame_time``. Sampling between frames slerps rotations and interpolates positions
@@ -88,9 +90,10 @@ class Posture:
         root_position: ``(3,)`` world position of the root joint.
         translations: optional ``(J, 3)`` local joint translations replacing the offsets of
             joints > 0.
+        scales: optional ``(J, 3)`` local scales of the segment frames.
     """
 
-    __slots__ = ("_root_position", "_rotations", "_skeleton", "_translations")
+    __slots__ = ("_root_position", "_rotations", "_scales", "_skeleton", "_translations")
 
     def __init__(
         self,
@@ -98,6 +101,7 @@ class Posture:
         rotations: ArrayLike,
         root_position: ArrayLike,
         translations: ArrayLike | None = None,
+        scales: ArrayLike | None = None,
     ) -> None:
         j = len(skeleton)
         self._skeleton = skeleton
@@ -106,6 +110,7 @@ class Posture:
         self._translations = (
             None if translations is None else _frozen(translations, (j, 3), "posture translations")
         )
+        self._scales = None if scales is None else _frozen(scales, (j, 3), "posture scales")
 
     @classmethod
     def rest(cls, skeleton: Skeleton) -> Posture:
@@ -138,6 +143,16 @@ class Posture:
     def translations(self) -> NDArray[np.float64] | None:
         return self._translations
 
+    @property
+    def scales(self) -> NDArray[np.float64] | None:
+        return self._scales
+
+    def local_translations(self) -> NDArray[np.float64]:
+        """``(J, 3)`` local translation of every joint (root: its position)."""
+        t = np.array(self._skeleton.offsets if self._translations is None else self._translations)
+        t[0] = self._root_position
+        return t
+
     def forward_kinematics(self) -> kinematics.SegmentFrames:
         """World frames ``(J, 3, 3)`` and positions ``(J, 3)`` of the segments."""
         return kinematics.forward_kinematics(self)
@@ -145,7 +160,7 @@ class Posture:
     def joint_positions(self) -> NDArray[np.float64]:
         """``(J, 3)`` world joint positions."""
         return kinematics.joint_positions_arrays(
-            self._skeleton, self._rotations, self._root_position, self._translations
+            self._skeleton, self._rotations, self._root_position, self._translations, self._scales
         )
 
     def end_site_positions(self) -> NDArray[np.float64]:
@@ -153,7 +168,16 @@ class Posture:
         return kinematics.end_site_positions(self._skeleton, self.forward_kinematics())
 
     def __reduce__(self):
-        return (Posture, (self._skeleton, self._rotations, self._root_position, self._translations))
+        return (
+            Posture,
+            (
+                self._skeleton,
+                self._rotations,
+                self._root_position,
+                self._translations,
+                self._scales,
+            ),
+        )
 
     def __repr__(self) -> str:
         return f"<Posture of {self._skeleton!r}>"
@@ -168,6 +192,7 @@ class Motion:
         root_positions: ``(F, 3)`` world root positions.
         frame_time: seconds between frames (> 0).
         translations: optional ``(F, J, 3)`` local translations of all joints (see module doc).
+        scales: optional ``(F, J, 3)`` local scales of the segment frames.
         name: a label (file stem for loaded motions).
         source: provenance kept by loaders (e.g. the BVH channel values, so that writing an
             unmodified motion reproduces the file's Euler angles); derived motions drop it.
@@ -178,6 +203,7 @@ class Motion:
         "_name",
         "_root_positions",
         "_rotations",
+        "_scales",
         "_skeleton",
         "_source",
         "_translations",
@@ -191,6 +217,7 @@ class Motion:
         frame_time: float,
         *,
         translations: ArrayLike | None = None,
+        scales: ArrayLike | None = None,
         name: str = "",
         source: Any = None,
     ) -> None:
@@ -215,6 +242,7 @@ class Motion:
         self._translations = (
             None if translations is None else _frozen(translations, (f, j, 3), "translations")
         )
+        self._scales = None if scales is None else _frozen(scales, (f, j, 3), "scales")
         self._frame_time = ft
         self._name = str(name)
         self._source = source
@@ -228,15 +256,17 @@ class Motion:
         frame_time: float,
         *,
         translations: NDArray | None = None,
+        scales: NDArray | None = None,
         name: str = "",
         source: Any = None,
     ) -> Motion:
         """Internal constructor for arrays the caller has just made and checked (float64,
         right shapes, finite, unit quaternions): they are taken over without a copy."""
         obj = cls.__new__(cls)
-        for a in (rotations, root_positions, translations):
+        for a in (rotations, root_positions, translations, scales):
             if a is not None:
                 a.setflags(write=False)
+        obj._scales = scales
         obj._skeleton = skeleton
         obj._rotations = rotations
         obj._root_positions = root_positions
@@ -271,6 +301,11 @@ class Motion:
     def translations(self) -> NDArray[np.float64] | None:
         """``None`` or ``(F, J, 3)`` animated local translations."""
         return self._translations
+
+    @property
+    def scales(self) -> NDArray[np.float64] | None:
+        """``None`` or ``(F, J, 3)`` local scales of the segment frames."""
+        return self._scales
 
     @property
     def frame_time(self) -> float:
@@ -321,13 +356,14 @@ class Motion:
 
     def replace(self, **changes: Any) -> Motion:
         """A new motion with some of ``skeleton, rotations, root_positions, frame_time,
-        translations, name`` replaced (the provenance ``source`` is dropped)."""
+        translations, scales, name`` replaced (the provenance ``source`` is dropped)."""
         kw = dict(
             skeleton=self._skeleton,
             rotations=self._rotations,
             root_positions=self._root_positions,
             frame_time=self._frame_time,
             translations=self._translations,
+            scales=self._scales,
             name=self._name,
         )
         unknown = set(changes) - set(kw)
@@ -346,6 +382,7 @@ class Motion:
                 self._root_positions,
                 self._frame_time,
                 self._translations,
+                self._scales,
                 self._name,
                 self._source,
             ),
@@ -366,7 +403,8 @@ class Motion:
         if not -f <= frame < f:
             raise MotionError(f"frame {frame} out of range for a motion of {f} frames")
         tr = None if self._translations is None else self._translations[frame]
-        return Posture(self._skeleton, self._rotations[frame], self._root_positions[frame], tr)
+        sc = None if self._scales is None else self._scales[frame]
+        return Posture(self._skeleton, self._rotations[frame], self._root_positions[frame], tr, sc)
 
     def _frame_coordinates(self, times: NDArray, mode: str) -> tuple[NDArray, NDArray, NDArray]:
         _check_mode(mode)
@@ -389,13 +427,15 @@ class Motion:
         """A motion whose frames are this one sampled at ``times`` (seconds, ``(T,)``); its
         frame time is the mean spacing of ``times`` (or this motion's for a single time)."""
         t = np.atleast_1d(np.asarray(times, dtype=np.float64))
-        rot, root, tr = self._sample_arrays(t, mode)
+        rot, root, tr, sc = self._sample_arrays(t, mode)
         ft = float(np.mean(np.diff(t))) if t.size > 1 else self._frame_time
         if not ft > 0:
             ft = self._frame_time
-        return Motion(self._skeleton, rot, root, ft, translations=tr, name=self._name)
+        return Motion(self._skeleton, rot, root, ft, translations=tr, scales=sc, name=self._name)
 
-    def _sample_arrays(self, t: NDArray, mode: str) -> tuple[NDArray, NDArray, NDArray | None]:
+    def _sample_arrays(
+        self, t: NDArray, mode: str
+    ) -> tuple[NDArray, NDArray, NDArray | None, NDArray | None]:
         i0, i1, a = self._frame_coordinates(t, mode)
         rot = quat_slerp(self._rotations[i0], self._rotations[i1], a[..., None])
         root = self._root_positions[i0] + a[..., None] * (
@@ -406,12 +446,21 @@ class Motion:
             tr = self._translations[i0] + a[..., None, None] * (
                 self._translations[i1] - self._translations[i0]
             )
-        return rot, root, tr
+        sc = None
+        if self._scales is not None:
+            sc = self._scales[i0] + a[..., None, None] * (self._scales[i1] - self._scales[i0])
+        return rot, root, tr, sc
 
     def posture_at(self, t: float, mode: SampleMode = "clamp") -> Posture:
         """The posture at time ``t`` seconds, interpolated between frames."""
-        rot, root, tr = self._sample_arrays(np.array([float(t)]), mode)
-        return Posture(self._skeleton, rot[0], root[0], None if tr is None else tr[0])
+        rot, root, tr, sc = self._sample_arrays(np.array([float(t)]), mode)
+        return Posture(
+            self._skeleton,
+            rot[0],
+            root[0],
+            None if tr is None else tr[0],
+            None if sc is None else sc[0],
+        )
 
     # ---------------------------------------------------------------- editing
 
@@ -424,12 +473,14 @@ class Motion:
                 raise MotionError("motion slices need a positive step")
             sl = slice(start, stop, step)
             tr = None if self._translations is None else self._translations[sl]
+            sc = None if self._scales is None else self._scales[sl]
             return Motion(
                 self._skeleton,
                 self._rotations[sl],
                 self._root_positions[sl],
                 self._frame_time * step,
                 translations=tr,
+                scales=sc,
                 name=self._name,
             )
         if isinstance(index, (int, np.integer)):
@@ -444,8 +495,8 @@ class Motion:
             raise MotionError(f"fps must be positive, got {fps}")
         dt = 1.0 / fps
         n = int(np.floor(self.duration / dt + 1e-9)) + 1
-        rot, root, tr = self._sample_arrays(np.arange(n) * dt, "clamp")
-        return Motion(self._skeleton, rot, root, dt, translations=tr, name=self._name)
+        rot, root, tr, sc = self._sample_arrays(np.arange(n) * dt, "clamp")
+        return Motion(self._skeleton, rot, root, dt, translations=tr, scales=sc, name=self._name)
 
     @staticmethod
     def concatenate(motions: Sequence[Motion], name: str | None = None) -> Motion:
@@ -466,16 +517,19 @@ class Motion:
                     f"cannot concatenate motions with frame times {first.frame_time} and "
                     f"{m.frame_time}; resample one first"
                 )
-        any_tr = any(m.translations is not None for m in motions)
         tr = None
-        if any_tr:
+        if any(m.translations is not None for m in motions):
             tr = np.concatenate([m.local_translations() for m in motions])
+        sc = None
+        if any(m.scales is not None for m in motions):
+            sc = np.concatenate([m.local_scales() for m in motions])
         return Motion(
             first.skeleton,
             np.concatenate([m.rotations for m in motions]),
             np.concatenate([m.root_positions for m in motions]),
             first.frame_time,
             translations=tr,
+            scales=sc,
             name=first.name if name is None else name,
         )
 
@@ -510,7 +564,8 @@ class Motion:
         rot = self._rotations[:, perm] * qm
         root = self._root_positions * m
         tr = None if self._translations is None else self._translations[:, perm] * m
-        return Motion(sk, rot, root, self._frame_time, translations=tr, name=self._name)
+        sc = None if self._scales is None else self._scales[:, perm]
+        return Motion(sk, rot, root, self._frame_time, translations=tr, scales=sc, name=self._name)
 
     def scaled(self, factor: float) -> Motion:
         """Every length (offsets, root positions, translations) multiplied by ``factor``."""
@@ -523,6 +578,7 @@ class Motion:
             self._root_positions * f,
             self._frame_time,
             translations=tr,
+            scales=self._scales,
             name=self._name,
         )
 
@@ -542,12 +598,21 @@ class Motion:
         q = matrix_to_quat(m)
         rot = quat_mul(quat_mul(q, self._rotations), quat_conjugate(q))
         tr = None if self._translations is None else self._translations @ m.T
+        sc = None
+        if self._scales is not None:
+            permuting = np.allclose(np.abs(m), np.round(np.abs(m)), atol=1e-12)
+            if not permuting and not np.allclose(self._scales, self._scales[..., :1], atol=1e-9):
+                raise MotionError(
+                    "transformed(): non-uniform joint scales need an axis-permuting matrix"
+                )
+            sc = self._scales @ np.abs(m).T
         return Motion(
             self._skeleton.transformed(m),
             rot,
             self._root_positions @ m.T,
             self._frame_time,
             translations=tr,
+            scales=sc,
             name=self._name,
         )
 
@@ -573,8 +638,14 @@ class Motion:
     def joint_positions(self) -> NDArray[np.float64]:
         """``(F, J, 3)`` world joint positions in joint (file) order."""
         return kinematics.joint_positions_arrays(
-            self._skeleton, self._rotations, self._root_positions, self._translations
+            self._skeleton, self._rotations, self._root_positions, self._translations, self._scales
         )
+
+    def local_scales(self) -> NDArray[np.float64]:
+        """``(F, J, 3)`` local scales (ones when the motion has none)."""
+        if self._scales is None:
+            return np.ones((self.num_frames, len(self._skeleton), 3))
+        return np.array(self._scales)
 
     def end_site_positions(self) -> NDArray[np.float64]:
         """``(F, E, 3)`` world end-site positions."""
@@ -633,13 +704,19 @@ class Motion:
         return quat_unroll(q, axis=0)
 
 
-def _rebuild_motion(skeleton, rotations, root_positions, frame_time, translations, name, source):
+def _rebuild_motion(
+    skeleton, rotations, root_positions, frame_time, translations, scales, name, source
+):
+    def own(a):
+        return None if a is None else np.array(a)
+
     return Motion._from_owned(
         skeleton,
-        np.array(rotations),
-        np.array(root_positions),
+        own(rotations),
+        own(root_positions),
         frame_time,
-        translations=None if translations is None else np.array(translations),
+        translations=own(translations),
+        scales=own(scales),
         name=name,
         source=source,
     )
@@ -682,16 +759,45 @@ def _side(name: str) -> str | None:
 # Keyframes
 # ------------------------------------------------------------------------------------------
 
+Interpolation = Literal["linear", "step", "cubic"]
+_INTERPOLATIONS = ("linear", "step", "cubic")
+
 
 @dataclass(frozen=True, eq=False)
 class Track:
-    """Keys of one quantity: ``times (K,)`` strictly increasing seconds, ``values (K, D)``."""
+    """Keys of one quantity (a joint's rotation, translation or scale, or the root position).
+
+    Attributes:
+        times: ``(K,)`` strictly increasing key times in seconds.
+        values: ``(K, D)`` key values (``D = 4``: quaternions, else vectors).
+        interpolation: ``"linear"`` (slerp for quaternions, shortest arc), ``"step"`` (hold
+            until the next key) or ``"cubic"`` (cubic Hermite with the given tangents: glTF's
+            CUBICSPLINE; quaternion results are normalised).
+        in_tangents, out_tangents: ``(K, D)`` tangents in value units per second, for cubic.
+
+    Before the first and after the last key the track holds its end values.
+    """
 
     times: NDArray[np.float64]
     values: NDArray[np.float64]
+    interpolation: str = "linear"
+    in_tangents: NDArray[np.float64] | None = None
+    out_tangents: NDArray[np.float64] | None = None
 
     @staticmethod
-    def make(times: ArrayLike, values: ArrayLike, dim: int, what: str) -> Track:
+    def make(
+        times: ArrayLike,
+        values: ArrayLike,
+        dim: int,
+        what: str,
+        interpolation: str = "linear",
+        in_tangents: ArrayLike | None = None,
+        out_tangents: ArrayLike | None = None,
+    ) -> Track:
+        """A validated track (quaternion keys normalised and, for linear or step, made
+        hemisphere-consistent)."""
+        if interpolation not in _INTERPOLATIONS:
+            raise MotionError(f"{what}: interpolation must be one of {_INTERPOLATIONS}")
         t = np.atleast_1d(np.array(times, dtype=np.float64))
         if t.ndim != 1 or t.size == 0:
             raise MotionError(f"{what}: key times must be a non-empty 1-D array")
@@ -700,14 +806,23 @@ class Track:
         if np.any(np.diff(t) <= 0):
             raise MotionError(f"{what}: key times must be strictly increasing")
         v = _frozen(values, (t.size, dim), f"{what} values")
-        if dim == 4:
+        tin = tout = None
+        if interpolation == "cubic":
+            if in_tangents is None or out_tangents is None:
+                raise MotionError(f"{what}: cubic interpolation needs in and out tangents")
+            tin = _frozen(in_tangents, (t.size, dim), f"{what} in-tangents")
+            tout = _frozen(out_tangents, (t.size, dim), f"{what} out-tangents")
+            if dim == 4 and np.any(np.linalg.norm(v, axis=-1) < 1e-12):
+                raise MotionError(f"{what}: zero quaternion key")
+        elif dim == 4:
             v = _unit_quats(v, (t.size, 4), f"{what} values")
             v = quat_unroll(v, axis=0)
             v.setflags(write=False)
         t.setflags(write=False)
-        return Track(t, v)
+        return Track(t, v, interpolation, tin, tout)
 
     def segment_coords(self, t: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """Key index before each time, the next one, and the fraction in between."""
         k = self.times.size
         if k == 1:
             z = np.zeros(t.shape, dtype=np.int64)
@@ -717,18 +832,42 @@ class Track:
         a = np.clip((t - self.times[i]) / span, 0.0, 1.0)
         return i, i + 1, a
 
+    def sample(self, t: ArrayLike) -> NDArray[np.float64]:
+        """``(T, D)`` values at times ``t (T,)`` seconds."""
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        i0, i1, a = self.segment_coords(t)
+        quat = self.values.shape[1] == 4
+        if self.interpolation == "step":
+            return self.values[np.where(a >= 1.0, i1, i0)]
+        if self.interpolation == "cubic":
+            dt = (self.times[i1] - self.times[i0])[:, None] if self.times.size > 1 else 0.0
+            s = a[:, None]
+            s2, s3 = s * s, s * s * s
+            out = (
+                (2 * s3 - 3 * s2 + 1) * self.values[i0]
+                + (s3 - 2 * s2 + s) * dt * self.out_tangents[i0]
+                + (-2 * s3 + 3 * s2) * self.values[i1]
+                + (s3 - s2) * dt * self.in_tangents[i1]
+            )
+            if quat:
+                out = out / np.linalg.norm(out, axis=-1, keepdims=True)
+            return out
+        if quat:
+            return quat_slerp(self.values[i0], self.values[i1], a)
+        return self.values[i0] + a[:, None] * (self.values[i1] - self.values[i0])
 
-Interpolation = Literal["linear", "step"]
+
+TrackSpec = Track | tuple[ArrayLike, ArrayLike]
 
 
 class KeyframeMotion:
     """A motion given by key postures at key times.
 
-    Each joint's rotation, the root position and (optionally) each joint's translation is a
-    :class:`Track` with its own key times, so per-joint key times are allowed. Between keys
-    rotations are slerped (shortest arc) and positions interpolated linearly
-    (``interpolation="linear"``), or held (``"step"``). Before the first and after the last key
-    a track holds its end values.
+    Each joint's rotation, the root position and (optionally) each joint's translation and
+    scale is a :class:`Track` with its own key times and interpolation, so per-joint key times
+    are allowed (three.js's clip-of-tracks model). Between keys rotations are slerped (shortest
+    arc) and positions interpolated linearly (``interpolation="linear"``), held (``"step"``),
+    or, for tracks that carry tangents, follow a cubic Hermite curve.
 
     Args:
         skeleton: the skeleton.
@@ -736,6 +875,7 @@ class KeyframeMotion:
         rotations: ``(K, J, 4)`` key rotations.
         root_positions: ``(K, 3)`` key root positions.
         translations: optional ``(K, J, 3)`` key local translations.
+        scales: optional ``(K, J, 3)`` key local scales.
         name: a label.
         interpolation: ``"linear"`` (slerp) or ``"step"``.
 
@@ -743,7 +883,7 @@ class KeyframeMotion:
     motion's frames.
     """
 
-    __slots__ = ("_interp", "_name", "_root", "_rot", "_skeleton", "_trans")
+    __slots__ = ("_interp", "_name", "_root", "_rot", "_scale", "_skeleton", "_trans")
 
     def __init__(
         self,
@@ -753,32 +893,50 @@ class KeyframeMotion:
         root_positions: ArrayLike,
         *,
         translations: ArrayLike | None = None,
+        scales: ArrayLike | None = None,
         name: str = "",
         interpolation: Interpolation = "linear",
     ) -> None:
+        if interpolation not in ("linear", "step"):
+            raise MotionError(f"interpolation must be 'linear' or 'step', got {interpolation!r}")
         j = len(skeleton)
         t = np.atleast_1d(np.asarray(key_times, dtype=np.float64))
         rot = np.asarray(rotations, dtype=np.float64)
         if rot.shape != (t.size, j, 4):
             raise MotionError(f"key rotations must have shape ({t.size}, {j}, 4), got {rot.shape}")
-        root = np.asarray(root_positions, dtype=np.float64)
-        rot_tracks = [Track.make(t, rot[:, i], 4, f"joint {skeleton.names[i]!r}") for i in range(j)]
-        root_track = Track.make(t, root, 3, "root positions")
-        tr_tracks = None
-        if translations is not None:
-            tr = np.asarray(translations, dtype=np.float64)
-            if tr.shape != (t.size, j, 3):
-                raise MotionError(f"key translations must have shape ({t.size}, {j}, 3)")
-            tr_tracks = tuple(Track.make(t, tr[:, i], 3, f"translation {i}") for i in range(j))
-        self._init(skeleton, tuple(rot_tracks), root_track, tr_tracks, name, interpolation)
+        names = skeleton.names
 
-    def _init(self, skeleton, rot, root, trans, name, interpolation) -> None:
-        if interpolation not in ("linear", "step"):
-            raise MotionError(f"interpolation must be 'linear' or 'step', got {interpolation!r}")
+        def per_joint(arr, what):
+            if arr is None:
+                return None
+            a = np.asarray(arr, dtype=np.float64)
+            if a.shape != (t.size, j, 3):
+                raise MotionError(f"key {what} must have shape ({t.size}, {j}, 3), got {a.shape}")
+            return tuple(
+                Track.make(t, a[:, i], 3, f"{what} of {names[i]!r}", interpolation)
+                for i in range(j)
+            )
+
+        rot_tracks = tuple(
+            Track.make(t, rot[:, i], 4, f"joint {names[i]!r}", interpolation) for i in range(j)
+        )
+        root_track = Track.make(t, root_positions, 3, "root positions", interpolation)
+        self._init(
+            skeleton,
+            rot_tracks,
+            root_track,
+            per_joint(translations, "translations"),
+            per_joint(scales, "scales"),
+            name,
+            interpolation,
+        )
+
+    def _init(self, skeleton, rot, root, trans, scale, name, interpolation) -> None:
         self._skeleton = skeleton
         self._rot = rot
         self._root = root
         self._trans = trans
+        self._scale = scale
         self._name = str(name)
         self._interp = interpolation
 
@@ -786,38 +944,70 @@ class KeyframeMotion:
     def from_tracks(
         cls,
         skeleton: Skeleton,
-        rotations: Mapping[str | int, tuple[ArrayLike, ArrayLike]],
-        root_positions: tuple[ArrayLike, ArrayLike],
+        rotations: Mapping[str | int, TrackSpec],
+        root_positions: TrackSpec | None = None,
         *,
-        translations: Mapping[str | int, tuple[ArrayLike, ArrayLike]] | None = None,
+        translations: Mapping[str | int, TrackSpec] | None = None,
+        scales: Mapping[str | int, TrackSpec] | None = None,
+        base: Posture | None = None,
         name: str = "",
         interpolation: Interpolation = "linear",
     ) -> KeyframeMotion:
-        """Per-joint key times: ``rotations`` maps a joint (name or index) to ``(times (K,),
-        quats (K, 4))``; joints left out keep the identity rotation. ``root_positions`` is
-        ``(times, (K, 3))``; ``translations`` maps joints to ``(times, (K, 3))`` (others use
-        their offsets)."""
+        """A keyframe motion from per-joint tracks.
+
+        Args:
+            rotations: joint (name or index) -> ``Track`` or ``(times (K,), quats (K, 4))``.
+            root_positions: ``Track`` or ``(times, (K, 3))``; default: held at the base pose.
+            translations, scales: joint -> ``Track`` or ``(times, (K, 3))``.
+            base: the pose that joints without a track hold (default: the rest pose); joint
+                tracks replace its values.
+            interpolation: for tracks given as tuples.
+        """
         j = len(skeleton)
-        tracks: list[Track | None] = [None] * j
-        for key, (t, q) in rotations.items():
+        base = Posture.rest(skeleton) if base is None else base
+        if base.skeleton is not skeleton and not base.skeleton.same_topology(skeleton):
+            raise MotionError("from_tracks: the base posture belongs to another skeleton")
+
+        def build(spec: TrackSpec, dim: int, what: str) -> Track:
+            if isinstance(spec, Track):
+                if spec.values.shape[1] != dim:
+                    raise MotionError(f"{what}: expected {dim} values per key")
+                return spec
+            t, v = spec
+            return Track.make(t, v, dim, what, interpolation)
+
+        def held(value: NDArray, what: str) -> Track:
+            return Track.make([0.0], np.asarray(value)[None], value.shape[-1], what)
+
+        rot: list[Track] = [
+            held(base.rotations[i], f"joint {skeleton.names[i]!r}") for i in range(j)
+        ]
+        for key, spec in rotations.items():
             i = skeleton.index(key)
-            tracks[i] = Track.make(t, q, 4, f"joint {skeleton.names[i]!r}")
-        root = Track.make(*root_positions, 3, "root positions")
-        t0 = root.times[:1]
-        for i in range(j):
-            if tracks[i] is None:
-                tracks[i] = Track.make(t0, quat_identity(1), 4, f"joint {skeleton.names[i]!r}")
-        tr_tracks = None
-        if translations:
-            trl: list[Track] = [
-                Track.make(t0, skeleton.offsets[i][None], 3, f"translation {i}") for i in range(j)
-            ]
-            for key, (t, v) in translations.items():
+            rot[i] = build(spec, 4, f"joint {skeleton.names[i]!r}")
+        root = (
+            held(base.root_position, "root positions")
+            if root_positions is None
+            else build(root_positions, 3, "root positions")
+        )
+        trans = None
+        if translations or base.translations is not None:
+            local = base.local_translations()
+            tl = [held(local[i], f"translation {i}") for i in range(j)]
+            for key, spec in (translations or {}).items():
                 i = skeleton.index(key)
-                trl[i] = Track.make(t, v, 3, f"translation of {skeleton.names[i]!r}")
-            tr_tracks = tuple(trl)
+                tl[i] = build(spec, 3, f"translation of {skeleton.names[i]!r}")
+            trans = tuple(tl)
+        scale = None
+        if scales or base.scales is not None:
+            bs = np.ones((j, 3)) if base.scales is None else base.scales
+            sl = [held(bs[i], f"scale {i}") for i in range(j)]
+            for key, spec in (scales or {}).items():
+                i = skeleton.index(key)
+                sl[i] = build(spec, 3, f"scale of {skeleton.names[i]!r}")
+            scale = tuple(sl)
         obj = cls.__new__(cls)
-        obj._init(skeleton, tuple(tracks), root, tr_tracks, name, interpolation)
+        obj._init(skeleton, tuple(rot), root, trans, scale, name, interpolation)
         return obj
 
     @classmethod
@@ -831,12 +1021,14 @@ class KeyframeMotion:
         if np.any(idx < 0) or np.any(idx >= motion.num_frames):
             raise MotionError(f"key frame out of range for {motion.num_frames} frames")
         tr = None if motion.translations is None else motion.translations[idx]
+        sc = None if motion.scales is None else motion.scales[idx]
         return cls(
             motion.skeleton,
             idx * motion.frame_time,
             motion.rotations[idx],
             motion.root_positions[idx],
             translations=tr,
+            scales=sc,
             name=motion.name if name is None else name,
         )
 
@@ -850,6 +1042,7 @@ class KeyframeMotion:
 
     @property
     def interpolation(self) -> str:
+        """The default interpolation the tracks were built with."""
         return self._interp
 
     @property
@@ -864,21 +1057,32 @@ class KeyframeMotion:
     def translation_tracks(self) -> tuple[Track, ...] | None:
         return self._trans
 
+    @property
+    def scale_tracks(self) -> tuple[Track, ...] | None:
+        return self._scale
+
     def _all_tracks(self) -> list[Track]:
-        return [*self._rot, self._root, *(self._trans or ())]
+        return [*self._rot, self._root, *(self._trans or ()), *(self._scale or ())]
 
     @property
     def key_times(self) -> NDArray[np.float64]:
         """All key times of all tracks, sorted and unique."""
         return np.unique(np.concatenate([t.times for t in self._all_tracks()]))
 
+    def _timed_tracks(self) -> list[Track]:
+        """Tracks with at least two keys (one-key tracks hold a value and span no time)."""
+        timed = [t for t in self._all_tracks() if t.times.size > 1]
+        return timed or self._all_tracks()
+
     @property
     def start_time(self) -> float:
-        return float(min(t.times[0] for t in self._all_tracks()))
+        """Time of the first key (of tracks with more than one key)."""
+        return float(min(t.times[0] for t in self._timed_tracks()))
 
     @property
     def end_time(self) -> float:
-        return float(max(t.times[-1] for t in self._all_tracks()))
+        """Time of the last key (of tracks with more than one key)."""
+        return float(max(t.times[-1] for t in self._timed_tracks()))
 
     @property
     def duration(self) -> float:
@@ -892,35 +1096,32 @@ class KeyframeMotion:
             return self.start_time + np.mod(t - self.start_time, self.duration)
         return t
 
-    def _sample_quat(self, track: Track, t: NDArray) -> NDArray:
-        i0, i1, a = track.segment_coords(t)
-        if self._interp == "step":
-            return track.values[np.where(a >= 1.0, i1, i0)]
-        return quat_slerp(track.values[i0], track.values[i1], a)
-
-    def _sample_vec(self, track: Track, t: NDArray) -> NDArray:
-        i0, i1, a = track.segment_coords(t)
-        if self._interp == "step":
-            return track.values[np.where(a >= 1.0, i1, i0)]
-        return track.values[i0] + a[:, None] * (track.values[i1] - track.values[i0])
-
     def sample_arrays(
         self, times: ArrayLike, mode: SampleMode = "clamp"
-    ) -> tuple[NDArray, NDArray, NDArray | None]:
-        """``(rotations (T, J, 4), root_positions (T, 3), translations (T, J, 3) or None)``
-        at ``times`` seconds."""
+    ) -> tuple[NDArray, NDArray, NDArray | None, NDArray | None]:
+        """``(rotations (T, J, 4), root_positions (T, 3), translations (T, J, 3) or None,
+        scales (T, J, 3) or None)`` at ``times`` seconds."""
         t = self._wrap(np.atleast_1d(np.asarray(times, dtype=np.float64)), mode)
-        rot = np.stack([self._sample_quat(tr, t) for tr in self._rot], axis=1)
-        root = self._sample_vec(self._root, t)
+        rot = np.stack([tr.sample(t) for tr in self._rot], axis=1)
+        root = self._root.sample(t)
         trans = None
         if self._trans is not None:
-            trans = np.stack([self._sample_vec(tr, t) for tr in self._trans], axis=1)
-        return rot, root, trans
+            trans = np.stack([tr.sample(t) for tr in self._trans], axis=1)
+        scale = None
+        if self._scale is not None:
+            scale = np.stack([tr.sample(t) for tr in self._scale], axis=1)
+        return rot, root, trans, scale
 
     def posture_at(self, t: float, mode: SampleMode = "clamp") -> Posture:
         """The posture at time ``t`` seconds."""
-        rot, root, tr = self.sample_arrays([float(t)], mode)
-        return Posture(self._skeleton, rot[0], root[0], None if tr is None else tr[0])
+        rot, root, tr, sc = self.sample_arrays([float(t)], mode)
+        return Posture(
+            self._skeleton,
+            rot[0],
+            root[0],
+            None if tr is None else tr[0],
+            None if sc is None else sc[0],
+        )
 
     def to_motion(
         self, fps: float = 30.0, *, start: float | None = None, end: float | None = None
@@ -935,8 +1136,8 @@ class KeyframeMotion:
         dt = 1.0 / fps
         n = int(np.floor((t1 - t0) / dt + 1e-9)) + 1
         times = t0 + np.arange(max(n, 1)) * dt
-        rot, root, tr = self.sample_arrays(times)
-        return Motion(self._skeleton, rot, root, dt, translations=tr, name=self._name)
+        rot, root, tr, sc = self.sample_arrays(times)
+        return Motion(self._skeleton, rot, root, dt, translations=tr, scales=sc, name=self._name)
 
     def __repr__(self) -> str:
         nm = f" {self._name!r}" if self._name else ""

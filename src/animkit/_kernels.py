@@ -363,3 +363,128 @@ def fk_affine(rot, root_pos, trans, use_trans, scale, offsets, parents, out_m):
                     out_m[f, j, r, 0] = a0 * l00 + a1 * l10 + a2 * l20
                     out_m[f, j, r, 1] = a0 * l01 + a1 * l11 + a2 * l21
                     out_m[f, j, r, 2] = a0 * l02 + a1 * l12 + a2 * l22
+
+
+# ------------------------------------------------------------------------------ skinning
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def lbs(bones, idx, w, verts, normals, out_v, out_n, do_normals):
+    """Linear blend skinning of one or more frames.
+
+    bones: (F, B, 3, 4) bone matrices (world @ inverse bind); idx, w: (V, K) influences;
+    verts: (V, 3); normals: (V, 3) (ignored unless do_normals); out_v, out_n: (F, V, 3).
+    The weighted bone matrices are summed first, then applied once (12 values per vertex).
+    """
+    nf = bones.shape[0]
+    nv = verts.shape[0]
+    nk = idx.shape[1]
+    for f in range(nf):
+        for v in range(nv):
+            m00 = m01 = m02 = m03 = 0.0
+            m10 = m11 = m12 = m13 = 0.0
+            m20 = m21 = m22 = m23 = 0.0
+            for k in range(nk):
+                wk = w[v, k]
+                if wk == 0.0:
+                    continue
+                b = bones[f, idx[v, k]]
+                m00 += wk * b[0, 0]
+                m01 += wk * b[0, 1]
+                m02 += wk * b[0, 2]
+                m03 += wk * b[0, 3]
+                m10 += wk * b[1, 0]
+                m11 += wk * b[1, 1]
+                m12 += wk * b[1, 2]
+                m13 += wk * b[1, 3]
+                m20 += wk * b[2, 0]
+                m21 += wk * b[2, 1]
+                m22 += wk * b[2, 2]
+                m23 += wk * b[2, 3]
+            x = verts[v, 0]
+            y = verts[v, 1]
+            z = verts[v, 2]
+            out_v[f, v, 0] = m00 * x + m01 * y + m02 * z + m03
+            out_v[f, v, 1] = m10 * x + m11 * y + m12 * z + m13
+            out_v[f, v, 2] = m20 * x + m21 * y + m22 * z + m23
+            if do_normals:
+                x = normals[v, 0]
+                y = normals[v, 1]
+                z = normals[v, 2]
+                nx = m00 * x + m01 * y + m02 * z
+                ny = m10 * x + m11 * y + m12 * z
+                nz = m20 * x + m21 * y + m22 * z
+                inv = 1.0 / max((nx * nx + ny * ny + nz * nz) ** 0.5, 1e-30)
+                out_n[f, v, 0] = nx * inv
+                out_n[f, v, 1] = ny * inv
+                out_n[f, v, 2] = nz * inv
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def dqs(dq, idx, w, verts, normals, out_v, out_n, do_normals):
+    """Dual-quaternion skinning.
+
+    dq: (F, B, 8) unit dual quaternions (real w, x, y, z, dual w, x, y, z) of the rigid bone
+    transforms; other arguments as :func:`lbs`. Each influence is sign-aligned with the first
+    (antipodality), the blend is normalised, then applied as a rotation and a translation.
+    """
+    nf = dq.shape[0]
+    nv = verts.shape[0]
+    nk = idx.shape[1]
+    for f in range(nf):
+        for v in range(nv):
+            r0 = r1 = r2 = r3 = 0.0
+            d0 = d1 = d2 = d3 = 0.0
+            p0 = dq[f, idx[v, 0]]
+            for k in range(nk):
+                wk = w[v, k]
+                if wk == 0.0:
+                    continue
+                q = dq[f, idx[v, k]]
+                if q[0] * p0[0] + q[1] * p0[1] + q[2] * p0[2] + q[3] * p0[3] < 0.0:
+                    wk = -wk
+                r0 += wk * q[0]
+                r1 += wk * q[1]
+                r2 += wk * q[2]
+                r3 += wk * q[3]
+                d0 += wk * q[4]
+                d1 += wk * q[5]
+                d2 += wk * q[6]
+                d3 += wk * q[7]
+            n = (r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3) ** 0.5
+            inv = 1.0 / max(n, 1e-30)
+            r0 *= inv
+            r1 *= inv
+            r2 *= inv
+            r3 *= inv
+            d0 *= inv
+            d1 *= inv
+            d2 *= inv
+            d3 *= inv
+            # translation t = 2 * (d * conj(r)).xyz
+            tx = 2.0 * (-d0 * r1 + d1 * r0 - d2 * r3 + d3 * r2)
+            ty = 2.0 * (-d0 * r2 + d1 * r3 + d2 * r0 - d3 * r1)
+            tz = 2.0 * (-d0 * r3 - d1 * r2 + d2 * r1 + d3 * r0)
+            # rotation matrix of r
+            a00 = 1.0 - 2.0 * (r2 * r2 + r3 * r3)
+            a01 = 2.0 * (r1 * r2 - r0 * r3)
+            a02 = 2.0 * (r1 * r3 + r0 * r2)
+            a10 = 2.0 * (r1 * r2 + r0 * r3)
+            a11 = 1.0 - 2.0 * (r1 * r1 + r3 * r3)
+            a12 = 2.0 * (r2 * r3 - r0 * r1)
+            a20 = 2.0 * (r1 * r3 - r0 * r2)
+            a21 = 2.0 * (r2 * r3 + r0 * r1)
+            a22 = 1.0 - 2.0 * (r1 * r1 + r2 * r2)
+            x = verts[v, 0]
+            y = verts[v, 1]
+            z = verts[v, 2]
+            out_v[f, v, 0] = a00 * x + a01 * y + a02 * z + tx
+            out_v[f, v, 1] = a10 * x + a11 * y + a12 * z + ty
+            out_v[f, v, 2] = a20 * x + a21 * y + a22 * z + tz
+            if do_normals:
+                x = normals[v, 0]
+                y = normals[v, 1]
+                z = normals[v, 2]
+                out_n[f, v, 0] = a00 * x + a01 * y + a02 * z
+                out_n[f, v, 1] = a10 * x + a11 * y + a12 * z
+                out_n[f, v, 2] = a20 * x + a21 * y + a22 * z

@@ -1123,11 +1123,27 @@ class KeyframeMotion:
             None if sc is None else sc[0],
         )
 
+    def key_interval(self) -> float | None:
+        """The common spacing of the key times when they lie on a regular grid (a sampled
+        motion stored as keys, as glTF exporters write them), else ``None``."""
+        t = self.key_times
+        if t.size < 3:
+            return None
+        d = np.diff(t)
+        step = float(t[-1] - t[0]) / (t.size - 1)  # over the whole span: no drift
+        if step > 0 and np.allclose(d, step, rtol=1e-3, atol=1e-6):
+            return step
+        return None
+
     def to_motion(
-        self, fps: float = 30.0, *, start: float | None = None, end: float | None = None
+        self, fps: float | None = 30.0, *, start: float | None = None, end: float | None = None
     ) -> Motion:
         """Sample at ``fps`` frames per second from ``start`` to ``end`` (default: first to last
-        key, the last key included when it falls on the frame grid)."""
+        key, the last key included when it falls on the frame grid). ``fps=None`` uses the
+        keys' own spacing when they are regular (:meth:`key_interval`), else 30."""
+        if fps is None:
+            step = self.key_interval()
+            fps = 30.0 if step is None else 1.0 / step
         fps = float(fps)
         if not np.isfinite(fps) or fps <= 0:
             raise MotionError(f"fps must be positive, got {fps}")

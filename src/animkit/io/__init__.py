@@ -19,13 +19,19 @@ __all__ = ["load", "read_bvh", "save", "write_bvh"]
 BUILTIN_PREFIX = "builtin:"
 
 
-def load(path: str | PathLike[str], **options: Any) -> Motion:
+def load(path: str | PathLike[str], **options: Any) -> Any:
     """Load a file (or a built-in motion) by its extension.
+
+    Returns a :class:`~animkit.Motion` for motion formats and a
+    :class:`~animkit.Character` for ``.gltf``/``.glb``.
 
     * ``.bvh``: :func:`animkit.io.bvh.read_bvh` (options ``position_mode``, ``scale``, ``up``).
     * ``.amc``: :func:`animkit.io.asf_amc.read_amc`; the skeleton is ``asf=`` or found beside
       it (``01.asf`` for ``01_01.amc``, or the only ``.asf`` in the folder).
     * ``.asf``: the skeleton alone, as a one-frame motion in its rest pose.
+    * ``.gltf``, ``.glb``: :func:`animkit.io.gltf.read_gltf`, a skinned
+      :class:`~animkit.Character` with its animations.
+    * ``.obj``: :func:`animkit.io.obj.read_obj`, a :class:`~animkit.Mesh`.
     * ``builtin:NAME``: a motion of the built-in character (``builtin:walk``, ...), see
       :func:`animkit.data.load_default`.
 
@@ -43,6 +49,14 @@ def load(path: str | PathLike[str], **options: Any) -> Motion:
     ext = os.path.splitext(spath)[1].lower()
     if ext == ".bvh":
         return read_bvh(spath, **options)
+    if ext in (".gltf", ".glb"):
+        from .gltf import read_gltf
+
+        return read_gltf(spath, **options)
+    if ext == ".obj":
+        from .obj import read_obj
+
+        return read_obj(spath, **options)
     if ext in (".amc", ".asf"):
         from .asf_amc import read_amc, read_asf_motion
 
@@ -50,19 +64,39 @@ def load(path: str | PathLike[str], **options: Any) -> Motion:
             return read_asf_motion(spath, **options)
         return read_amc(spath, **options)
     raise ParseError(
-        f"unknown file type {ext or '(no extension)'!r}; animkit reads .bvh, .asf and .amc",
+        f"unknown file type {ext or '(no extension)'!r}; "
+        "animkit reads .bvh, .asf, .amc, .gltf, .glb and .obj",
         spath,
     )
 
 
 def save(obj: Any, path: str | PathLike[str], **options: Any) -> None:
-    """Save ``obj`` by the extension of ``path`` (``.bvh``: a :class:`~animkit.Motion`).
+    """Save ``obj`` by the extension of ``path``: ``.bvh`` (a :class:`~animkit.Motion`, or a
+    :class:`~animkit.Character`'s first motion), ``.glb``/``.gltf`` (a Character or a Motion).
     The write is atomic: on failure the previous file is left intact."""
+    from ..motion import KeyframeMotion
+    from ..skinning import Character
+
     spath = os.fspath(path)
     ext = os.path.splitext(spath)[1].lower()
     if ext == ".bvh":
+        if isinstance(obj, Character):
+            if not obj.motions:
+                raise AnimkitError("the character has no motion to write as BVH")
+            obj = obj.motions[0]
+        if isinstance(obj, KeyframeMotion):
+            obj = obj.to_motion(options.pop("fps", None))
         if not isinstance(obj, Motion):
             raise AnimkitError(f"cannot save a {type(obj).__name__} as BVH; need a Motion")
         write_bvh(obj, spath, **options)
         return
-    raise AnimkitError(f"cannot save to {ext or '(no extension)'!r}; animkit writes .bvh")
+    if ext in (".glb", ".gltf"):
+        from .gltf import write_gltf
+
+        if not isinstance(obj, (Character, Motion, KeyframeMotion)):
+            raise AnimkitError(f"cannot save a {type(obj).__name__} as glTF")
+        write_gltf(obj, spath, **options)
+        return
+    raise AnimkitError(
+        f"cannot save to {ext or '(no extension)'!r}; animkit writes .bvh, .glb and .gltf"
+    )

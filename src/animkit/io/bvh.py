@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _kernels
-from ..errors import AnimkitWarning, ParseError
+from ..errors import AnimkitError, AnimkitWarning, ParseError
 from ..motion import Motion
 from ..rotations import quat_to_euler
 from ..skeleton import CHANNEL_NAMES, Skeleton
@@ -736,6 +736,11 @@ def format_bvh(
         check_order(rotation_order)
         if rotation_order.upper()[0] == rotation_order.upper()[2]:
             raise ValueError("BVH needs a Tait-Bryan rotation order such as 'ZXY'")
+    if motion.scales is not None and not np.allclose(motion.scales, 1.0, atol=1e-4, rtol=0):
+        raise AnimkitError(
+            "BVH has no scale channels but this motion scales joints by up to "
+            f"{np.abs(motion.scales - 1).max():.3g}"
+        )
     sk = motion.skeleton
     layout = _layout_for_writing(motion, rotation_order)
     layout, values = motion_to_channels(motion, layout, position_mode)

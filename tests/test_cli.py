@@ -97,7 +97,7 @@ def test_positions_json_csv_npz(shared_data, tmp_path):
         (["positions", "{bad}", "-o", "x.json"], ", line 3"),
         (["positions", "{good}", "-o", "x.txt"], "must end in"),
         (["positions", "{good}", "-o", "x.json", "--frames", "0,999"], "out of range"),
-        (["convert", "{good}", "x.glb"], "cannot write"),
+        (["convert", "{good}", "x.fbx"], "cannot write"),
         (["info", "notes.txt"], "unknown file type"),
     ],
 )
@@ -129,3 +129,43 @@ def test_write_failure_keeps_old_file(shared_data, tmp_path, capsys):
     out = tmp_path / "nodir" / "x.json"
     assert run("positions", shared_data / "bvh/fairmotion_synthetic/sinusoidal.bvh", "-o", out) == 2
     assert "animkit: error:" in capsys.readouterr().err
+
+
+def test_gltf_info_and_conversions(shared_data, tmp_path, capsys):
+    fox = shared_data / "gltf/khronos_via_bevy/Fox.glb"
+    assert run("info", fox, shared_data / "gltf/khronos_via_delfem2/CesiumMan.glb") == 0
+    out = capsys.readouterr().out
+    for words in (
+        "glTF 2.0 (binary .glb)",
+        "1728 vertices",
+        "Walk: 0.7083 s",
+        "3273 vertices",
+        "renormalised",
+        "up to 4 influences",
+    ):
+        assert words in out, words
+    assert run("convert", fox, tmp_path / "walk.bvh", "--motion", "Walk") == 0
+    bvh = animkit.load(tmp_path / "walk.bvh")
+    assert bvh.fps == pytest.approx(24, rel=1e-4)  # the clip's own key spacing
+    run_clip = animkit.load(fox).motion("Walk")
+    rot, root, tr, sc = run_clip.sample_arrays(run_clip.key_times)
+    ref = animkit.kinematics.joint_positions_arrays(bvh.skeleton, rot, root, tr, sc)
+    assert np.abs(bvh.joint_positions() - ref).max() < 1e-4 * 80
+    assert (
+        run(
+            "convert",
+            shared_data / "bvh/bvh-toolbox/walk01.bvh",
+            tmp_path / "w.glb",
+            "--scale",
+            0.01,
+        )
+        == 0
+    )
+    char = animkit.load(tmp_path / "w.glb")
+    assert len(char.motions[0].key_times) == 101
+    assert run("convert", "builtin:character", tmp_path / "humanoid.glb") == 0
+    back = animkit.load(tmp_path / "humanoid.glb")
+    assert len(back.meshes) == 1 and len(back.motions) == 5
+    assert run("positions", fox, "-o", tmp_path / "f.json", "--motion", "2", "--frames", "0") == 0
+    assert run("convert", fox, tmp_path / "x.bvh", "--motion", "Dance") == 2
+    assert "--motion" in capsys.readouterr().err

@@ -488,3 +488,27 @@ def dqs(dq, idx, w, verts, normals, out_v, out_n, do_normals):
                 out_n[f, v, 0] = a00 * x + a01 * y + a02 * z
                 out_n[f, v, 1] = a10 * x + a11 * y + a12 * z
                 out_n[f, v, 2] = a20 * x + a21 * y + a22 * z
+
+
+@njit(cache=True, nogil=True)
+def skin_matrix_t(idx, w, verts, normals, at, ant, do_normals):
+    """Fill the transposed skinning matrices for the matrix-product LBS (zeroed on entry).
+
+    at: (4B, V), row 4b+c holds w_vb * (x, y, z, 1)_c; ant: (3B, V), row 3b+c holds w_vb * n_c.
+    """
+    nv = idx.shape[0]
+    nk = idx.shape[1]
+    for v in range(nv):
+        for k in range(nk):
+            wk = w[v, k]
+            if wk == 0.0:
+                continue
+            b = idx[v, k]
+            at[4 * b, v] += wk * verts[v, 0]
+            at[4 * b + 1, v] += wk * verts[v, 1]
+            at[4 * b + 2, v] += wk * verts[v, 2]
+            at[4 * b + 3, v] += wk
+            if do_normals:
+                ant[3 * b, v] += wk * normals[v, 0]
+                ant[3 * b + 1, v] += wk * normals[v, 1]
+                ant[3 * b + 2, v] += wk * normals[v, 2]

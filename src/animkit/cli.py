@@ -39,12 +39,38 @@ def _format_of(path: str) -> str:
     if path.startswith("builtin:"):
         return "built-in keyframe motion (sampled at 30 fps)"
     ext = os.path.splitext(path)[1].lower()
-    return {".bvh": "BVH", ".amc": "ASF/AMC (Acclaim)", ".asf": "ASF skeleton (Acclaim)"}.get(
-        ext, ext
-    )
+    return {
+        ".bvh": "BVH",
+        ".amc": "ASF/AMC (Acclaim)",
+        ".asf": "ASF skeleton (Acclaim)",
+        ".glb": "glTF 2.0 (binary .glb)",
+        ".gltf": "glTF 2.0 (.gltf)",
+    }.get(ext, ext)
 
 
-def _load(path: str, args: argparse.Namespace, collected: list[str]) -> Motion:
+def _as_motion(obj, args: argparse.Namespace) -> Motion:
+    """The motion to work on: a Motion as it is; a Character's animation (``--motion``)
+    sampled at ``--fps`` or at its keys' own spacing."""
+    from .motion import KeyframeMotion
+    from .skinning import Character
+
+    if isinstance(obj, Character):
+        if not obj.motions:
+            raise _UsageError("the file has no animation to convert or evaluate")
+        name = getattr(args, "motion", None)
+        key = int(name) if name is not None and name.isdigit() else name
+        try:
+            obj = obj.motion(key) if key is not None else obj.motions[0]
+        except (AnimkitError, IndexError) as exc:
+            raise _UsageError(f"--motion: {exc}") from None
+    if isinstance(obj, KeyframeMotion):
+        return obj.to_motion(getattr(args, "fps", None))
+    if not isinstance(obj, Motion):
+        raise _UsageError(f"not a motion: {type(obj).__name__}")
+    return obj
+
+
+def _load(path: str, args: argparse.Namespace, collected: list[str]):
     opts = {}
     if getattr(args, "position_mode", None) and path.lower().endswith(".bvh"):
         opts["position_mode"] = args.position_mode
@@ -83,28 +109,54 @@ def _print_warnings(collected: list[str]) -> None:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from .info import describe_motion
+    from .info import describe_character, describe_motion
+    from .skinning import Character
 
     for k, path in enumerate(args.files):
         collected: list[str] = []
-        motion = _load(path, args, collected)
+        obj = _load(path, args, collected)
         if k:
             print()
-        print(describe_motion(motion, path, _format_of(path), collected).text())
+        if isinstance(obj, Character):
+            print(describe_character(obj, path, _format_of(path), collected))
+        else:
+            print(describe_motion(obj, path, _format_of(path), collected).text())
     return 0
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
+    from .motion import KeyframeMotion
+    from .skinning import Character
+
     collected: list[str] = []
-    motion = _load(args.input, args, collected)
-    motion = _convert_options(motion, args)
+    obj = _load(args.input, args, collected)
     ext = os.path.splitext(args.output)[1].lower()
-    if ext != ".bvh":
+    if ext not in (".bvh", ".glb", ".gltf"):
         raise _UsageError(
-            f"cannot write {ext or 'files without an extension'}; convert writes .bvh"
+            f"cannot write {ext or 'files without an extension'}; "
+            "convert writes .bvh, .glb and .gltf"
         )
+    if isinstance(obj, Character) and ext != ".bvh":
+        if any(v is not None for v in (args.scale, args.up, args.fps, args.rotation_order)):
+            raise _UsageError(
+                "--scale, --up, --fps and --rotation-order apply to motions, not glTF characters"
+            )
+        _print_warnings(collected)
+        save(obj, args.output)
+        print(
+            f"wrote {args.output}: {len(obj.meshes)} meshes, {len(obj.skeleton)} joints, "
+            f"{len(obj.motions)} animations"
+        )
+        return 0
+    keyframed = isinstance(obj, (Character, KeyframeMotion))
+    motion = _as_motion(obj, args)
+    if keyframed:
+        args.fps = None  # sampled at --fps already
+    motion = _convert_options(motion, args)
     opts = {}
     if args.rotation_order:
+        if ext != ".bvh":
+            raise _UsageError("--rotation-order applies to BVH output")
         order = args.rotation_order.upper()
         if len(order) != 3 or sorted(order) != ["X", "Y", "Z"]:
             raise _UsageError(
@@ -151,7 +203,7 @@ def _parse_frames(spec: str | None, n: int) -> np.ndarray:
 
 def cmd_positions(args: argparse.Namespace) -> int:
     collected: list[str] = []
-    motion = _load(args.input, args, collected)
+    motion = _as_motion(_load(args.input, args, collected), args)
     motion = _convert_options(motion, args)
     frames = _parse_frames(args.frames, motion.num_frames)
     names = list(motion.skeleton.names)
@@ -227,6 +279,9 @@ def build_parser() -> argparse.ArgumentParser:
         )
         sp.add_argument("--asf", help="skeleton (.asf) for an .amc file (default: found beside it)")
         sp.add_argument("--amc-fps", type=float, help="frame rate of an .amc file (default 120)")
+        sp.add_argument(
+            "--motion", help="which animation of a glTF file (name or index; default the first)"
+        )
 
     def add_transform_options(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--scale", type=float, help="multiply every length (0.01: cm -> m)")
@@ -246,15 +301,19 @@ def build_parser() -> argparse.ArgumentParser:
         "files",
         nargs="+",
         metavar="FILE",
-        help="a .bvh, .amc or .asf file, or builtin:NAME (walk, run, idle, wave, jump)",
+        help="a .bvh, .amc, .asf, .gltf or .glb file, or builtin:NAME "
+        "(walk, run, idle, wave, jump)",
     )
     add_read_options(sp)
     sp.set_defaults(func=cmd_info)
 
     sp = sub.add_parser(
         "convert",
-        help="convert a motion to BVH",
-        description="Read IN (BVH, ASF/AMC or builtin:NAME) and write OUT as BVH.",
+        help="convert between BVH, ASF/AMC and glTF",
+        description="Read IN (BVH, ASF/AMC, glTF or builtin:NAME) and write OUT as BVH (.bvh) "
+        "or glTF (.glb, .gltf). A glTF character keeps its meshes and animations; a motion "
+        "becomes a skeleton with one animation; a glTF animation becomes BVH at --fps "
+        "(default: its keys' own spacing).",
     )
     sp.add_argument("input", metavar="IN")
     sp.add_argument("output", metavar="OUT")

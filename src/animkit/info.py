@@ -156,3 +156,62 @@ def describe_motion(
 ) -> MotionReport:
     """A :class:`MotionReport` for ``motion`` read from ``path``."""
     return MotionReport(path, fmt, motion, estimate_body_size(motion), list(warnings or []))
+
+
+def describe_character(char, path: str, fmt: str, warnings: list[str] | None = None) -> str:
+    """The ``animkit info`` report of a skinned character (glTF)."""
+    import numpy as np
+
+    sk = char.skeleton
+    lines = [
+        f"file:       {path}",
+        f"format:     {fmt}",
+        f"skeleton:   {len(sk)} joints (nodes of the rig), {len(sk.roots)} root(s)",
+    ]
+    verts = char.skin() if char.meshes else []
+    if verts:
+        allv = np.concatenate(verts)
+        ext = np.ptp(allv, axis=0)
+        lines.append(
+            f"size:       {ext[1]:.4g} units tall (extents X {ext[0]:.4g}, Y {ext[1]:.4g}, "
+            f"Z {ext[2]:.4g}) in the rest pose; units: {_guess_units(float(ext.max()))}"
+        )
+    lines.append(f"meshes:     {len(char.meshes)}")
+    for m in char.meshes:
+        mesh = m.mesh
+        extras = [x for x, a in (("normals", mesh.normals), ("uvs", mesh.uvs)) if a is not None]
+        used = int((m.bone_weights > 0).sum(axis=1).max()) if mesh.num_vertices else 0
+        rigid = " (rigid)" if len(m.joints) == 1 and m.num_influences == 1 else ""
+        lines.append(
+            f"  {mesh.name}: {mesh.num_vertices} vertices, {len(mesh.faces)} triangles, "
+            f"{len(m.joints)} joints{rigid}, up to {used} influences per vertex"
+            + (f", {' and '.join(extras)}" if extras else "")
+        )
+    lines.append(f"animations: {len(char.motions)}")
+    for mo in char.motions:
+        if hasattr(mo, "rotation_tracks"):
+            tracks = [
+                t
+                for t in (
+                    *mo.rotation_tracks,
+                    mo.root_track,
+                    *(mo.translation_tracks or ()),
+                    *(mo.scale_tracks or ()),
+                )
+                if t.times.size > 1
+            ]
+            kinds = sorted({t.interpolation for t in tracks}) or ["constant"]
+            lines.append(
+                f"  {mo.name}: {mo.duration:.4g} s ({mo.start_time:.4g} to {mo.end_time:.4g}), "
+                f"{mo.key_times.size} key times, {len(tracks)} animated tracks, {', '.join(kinds)}"
+            )
+        else:
+            lines.append(f"  {mo.name}: {mo.num_frames} frames at {mo.fps:.6g} fps")
+    lines.append("joints:")
+    lines += ["  " + row for row in sk.tree().split("\n")]
+    if warnings:
+        lines.append("warnings:")
+        lines += [f"  {w}" for w in warnings]
+    else:
+        lines.append("warnings:   none")
+    return "\n".join(lines)

@@ -44,6 +44,7 @@ __all__ = [
     "dual_quaternions",
     "inverse_bind_matrices",
     "lbs_batch",
+    "lbs_batch_planar",
     "linear_blend_skinning",
     "normalize_weights",
     "vertex_normals",
@@ -369,25 +370,75 @@ def lbs_batch(
     *,
     dtype: Any = np.float64,
 ) -> NDArray | tuple[NDArray, NDArray]:
-    """LBS of ``F`` frames as one matrix product: ``A (V, 4B) @ M (4B, 3F)`` where row ``v`` of
-    ``A`` holds ``w_vb * (x, y, z, 1)`` in bone ``b``'s four columns and ``M`` stacks the
-    frames' bone matrices. Normals: ``An (V, 3B) @ R (3B, 3F)`` with the linear parts.
-    bones: ``(F, B, 3, 4)``; returns ``(F, V, 3)`` (and normals)."""
+    """LBS of ``F`` frames as one matrix product (see :func:`lbs_batch_planar`), returned as
+    C-contiguous ``(F, V, 3)`` positions (and normals) in ``dtype``."""
+    out = lbs_batch_planar(bones, bone_indices, bone_weights, vertices, normals, dtype=dtype)
+    if normals is None:
+        return np.ascontiguousarray(out.transpose(0, 2, 1))
+    return tuple(np.ascontiguousarray(a.transpose(0, 2, 1)) for a in out)
+
+
+def lbs_batch_planar(
+    bones: NDArray,
+    bone_indices: NDArray,
+    bone_weights: NDArray,
+    vertices: NDArray,
+    normals: NDArray | None = None,
+    *,
+    dtype: Any = np.float64,
+    out_positions: NDArray | None = None,
+    out_normals: NDArray | None = None,
+) -> NDArray | tuple[NDArray, NDArray]:
+    """LBS of ``F`` frames as one matrix product, ``M (3F, 4B) @ A (4B, V)``.
+
+    Column ``v`` of ``A`` holds ``w_vb * (x, y, z, 1)`` in bone ``b``'s four rows and row
+    ``3f + i`` of ``M`` row ``i`` of every bone matrix of frame ``f``; normals likewise with
+    ``w_vb * n_v`` and the linear parts, then normalised in place.
+
+    Args:
+        bones: ``(F, B, 3, 4)`` skinning matrices.
+        bone_indices, bone_weights, vertices, normals: as :func:`linear_blend_skinning`.
+        dtype: ``np.float64`` or ``np.float32`` (half the memory traffic, twice the BLAS
+            speed, 1e-7 relative precision).
+        out_positions, out_normals: optional caller-owned ``(F, 3, V)`` C-contiguous arrays of
+            ``dtype`` to write into (reusing buffers avoids the cost of fresh memory, which is
+            most of the time on small machines).
+    Returns:
+        planar ``(F, 3, V)`` positions (and normals): component ``i`` of vertex ``v`` in frame
+        ``f`` is ``[f, i, v]``, the layout GPUs and vectorised code like.
+    """
+    dt = np.dtype(dtype)
     f, nb = bones.shape[:2]
     nv = len(vertices)
-    wdense = np.zeros((nv, nb))
-    np.add.at(wdense, (np.arange(nv)[:, None], bone_indices), bone_weights)
-    hom = np.concatenate([vertices, np.ones((nv, 1))], axis=1)
-    a = (wdense[:, :, None] * hom[:, None, :]).reshape(nv, nb * 4).astype(dtype)
-    m = np.transpose(bones, (1, 3, 0, 2)).reshape(nb * 4, f * 3).astype(dtype)  # [b, c] x [f, i]
-    pos = (a @ m).reshape(nv, f, 3).transpose(1, 0, 2)
-    if normals is None:
-        return np.ascontiguousarray(pos, dtype=np.float64)
-    an = (wdense[:, :, None] * np.asarray(normals)[:, None, :]).reshape(nv, nb * 3).astype(dtype)
-    r = np.transpose(bones[..., :3], (1, 3, 0, 2)).reshape(nb * 3, f * 3).astype(dtype)
-    nrm = (an @ r).reshape(nv, f, 3).transpose(1, 0, 2)
-    nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=-1, keepdims=True), 1e-30)
-    return np.ascontiguousarray(pos, dtype=np.float64), np.ascontiguousarray(nrm, dtype=np.float64)
+    idx = np.ascontiguousarray(bone_indices, dtype=np.int64)
+    w = np.ascontiguousarray(bone_weights, dtype=np.float64)
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    do_n = normals is not None
+    n = np.ascontiguousarray(normals, dtype=np.float64) if do_n else np.zeros((1, 3))
+    at = np.zeros((4 * nb, nv), dtype=dt)
+    ant = np.zeros((3 * nb, nv), dtype=dt) if do_n else np.zeros((1, 1), dtype=dt)
+    _kernels.skin_matrix_t(idx, w, v, n, at, ant, do_n)
+
+    def target(buf, what):
+        if buf is None:
+            return np.empty((f, 3, nv), dtype=dt)
+        if buf.shape != (f, 3, nv) or buf.dtype != dt or not buf.flags.c_contiguous:
+            raise SkinningError(f"{what} must be a C-contiguous ({f}, 3, {nv}) {dt} array")
+        return buf
+
+    pos = target(out_positions, "out_positions")
+    m = np.ascontiguousarray(np.transpose(bones, (0, 2, 1, 3)).reshape(f * 3, nb * 4), dtype=dt)
+    np.matmul(m, at, out=pos.reshape(f * 3, nv))
+    if not do_n:
+        return pos
+    nrm = target(out_normals, "out_normals")
+    r = np.ascontiguousarray(
+        np.transpose(bones[..., :3], (0, 2, 1, 3)).reshape(f * 3, nb * 3), dtype=dt
+    )
+    np.matmul(r, ant, out=nrm.reshape(f * 3, nv))
+    length = np.sqrt(np.einsum("fiv,fiv->fv", nrm, nrm))  # vectorised in dtype
+    nrm *= (1 / np.maximum(length, np.finfo(dt).tiny))[:, None, :]
+    return pos, nrm
 
 
 def dual_quaternions(bones: ArrayLike) -> NDArray[np.float64]:
@@ -553,7 +604,13 @@ class Character:
                 )
         return out
 
-    def bind(self, motion: Motion, mapping: Mapping[str, str] | None = None) -> Motion:
+    def bind(
+        self,
+        motion: Motion,
+        mapping: Mapping[str, str] | None = None,
+        *,
+        source_rest: Posture | None = None,
+    ) -> Motion:
         """Play ``motion`` (of another skeleton with matching joint names) on this character.
 
         Joints are matched by name (``mapping`` renames the motion's joints first; names are
@@ -561,7 +618,7 @@ class Character:
         rotation *relative to the motion skeleton's rest pose*, applied to this character's rest
         pose, so the two skeletons may have different local axes as long as their rest poses
         agree (both T-poses, say). The first matched joint (the hips) follows the motion's root
-        path, scaled by the ratio of the two bodies' sizes. Unmatched joints keep the rest
+        path, scaled by the ratio of the matched bones' lengths. Unmatched joints keep the rest
         posture.
         """
         src = motion.skeleton
@@ -578,7 +635,8 @@ class Character:
             )
         f = motion.num_frames
         src_world = kinematics.forward_kinematics(motion).quaternions  # (F, Js, 4)
-        src_rest = kinematics.forward_kinematics(Posture.rest(src)).quaternions  # (Js, 4)
+        src_ref = Posture.rest(src) if source_rest is None else source_rest
+        src_rest = kinematics.forward_kinematics(src_ref).quaternions  # (Js, 4)
         rest_frames = kinematics.forward_kinematics(self._rest)
         dst_rest = rest_frames.quaternions  # (J, 4) rotation part of the rest world frames
         world = np.broadcast_to(dst_rest, (f, len(dst), 4)).copy()
@@ -595,31 +653,34 @@ class Character:
             else:
                 world[:, j] = quat_mul(parent_world, local[:, j])
 
-        # root path: displacement of the source root from its rest position, scaled
-        def size(points: NDArray) -> float:
-            return float(np.ptp(points, axis=0).max())
-
-        ratio = size(rest_frames.positions) / max(size(src.rest_positions()), 1e-12)
+        # Root path: the hips go where the source's hips go (both worlds stand on y = 0),
+        # scaled by the ratio of the hip heights above the feet in the two rest poses.
         hips = int(matched[0])
         s_hips = int(match[hips])
-        disp = ratio * (motion.joint_positions()[:, s_hips] - src.rest_positions()[s_hips])
-        root = np.broadcast_to(self._rest.root_position, (f, 3)).copy()
-        tr = (
-            None
-            if self._rest.translations is None
-            else np.broadcast_to(self._rest.translations, (f, len(dst), 3)).copy()
-        )
-        if hips == 0:
-            root += disp
+        src_rest_pos = src_ref.joint_positions()[match[matched]]
+        dst_rest_pos = rest_frames.positions[matched]
+        h_src = src_rest_pos[0, 1] - src_rest_pos[:, 1].min()
+        h_dst = dst_rest_pos[0, 1] - dst_rest_pos[:, 1].min()
+        if h_src > 1e-9 and h_dst > 1e-9:
+            ratio = h_dst / h_src
         else:
+            kids = matched[1:]
+            len_dst = np.linalg.norm(dst.offsets[kids], axis=1).sum()
+            len_src = np.linalg.norm(src.offsets[match[kids]], axis=1).sum()
+            ratio = len_dst / len_src if len_src > 1e-12 and len_dst > 1e-12 else 1.0
+        target = ratio * motion.joint_positions()[:, s_hips]
+        root = np.broadcast_to(self._rest.root_position, (f, 3)).copy()
+        tr = None
+        if self._rest.translations is not None:
+            tr = np.broadcast_to(self._rest.translations, (f, len(dst), 3)).copy()
+        if hips == 0:
+            root = target
+        else:  # the joints above the hips hold their rest pose: solve the hips' translation
             p = dst.parents[hips]
-            lin = rest_frames.rotations[p] if p >= 0 else np.eye(3)
-            tr = (
-                np.broadcast_to(self._rest.local_translations(), (f, len(dst), 3)).copy()
-                if tr is None
-                else tr
-            )
-            tr[:, hips] += np.linalg.solve(lin, disp.T).T
+            if tr is None:
+                tr = np.broadcast_to(self._rest.local_translations(), (f, len(dst), 3)).copy()
+            offset = target - rest_frames.positions[p]
+            tr[:, hips] = np.linalg.solve(rest_frames.rotations[p], offset.T).T
         sc = (
             None
             if self._rest.scales is None

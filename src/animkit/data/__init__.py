@@ -9,15 +9,20 @@ Everything works with no files::
     walk = data.motion("walk", fps=60)   # sampled to a Motion
 
 ``animkit.load("builtin:walk")`` and the command line (``animkit info builtin:walk``) reach the
-same motions.
+same motions. :func:`load_character` adds the skinned body (a one-piece mesh of about 17,000
+vertices with smooth automatic weights, :mod:`animkit.data.body_mesh`), and
+:func:`load_rigid_character` the course's rigid-parts model (one capsule per bone).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..motion import KeyframeMotion, Motion
+import numpy as np
+
+from ..motion import KeyframeMotion, Motion, Posture
 from ..skeleton import Skeleton
+from ..skinning import Character, Mesh, SkinnedMesh, inverse_bind_matrices
 from .humanoid import humanoid_skeleton
 from .motions import MOTION_NAMES, keyframe_motion
 
@@ -56,3 +61,50 @@ def builtin_motion(name: str, fps: float = 30.0) -> Motion:
             f"builtin:{name}",
         )
     return keyframe_motion(name, humanoid_skeleton()).to_motion(fps)
+
+
+def load_character() -> Character:
+    """The built-in skinned character: humanoid skeleton, body mesh bound by bone-heat weights
+    in the T-pose rest posture (its inverse bind frames), and the built-in keyframe motions."""
+    from .body_mesh import load_body
+
+    data = load_default()
+    sk = data.skeleton
+    body = load_body()
+    mesh = Mesh.make(
+        "body",
+        body["vertices"].astype(np.float64),
+        body["faces"].astype(np.int64),
+        body["normals"].astype(np.float64),
+        body["uvs"].astype(np.float64),
+    )
+    rest = Posture.rest(sk)
+    joints = np.arange(len(sk))
+    skin = SkinnedMesh.make(
+        mesh,
+        joints,
+        inverse_bind_matrices(rest, joints),
+        body["joint_indices"].astype(np.int64),
+        body["joint_weights"].astype(np.float64),
+        warn=False,  # stored as float32: sums are 1 to 1e-7
+    )
+    return Character(
+        sk, [skin], rest=rest, motions=list(data.motions.values()), name="animkit_humanoid"
+    )
+
+
+def load_rigid_character() -> Character:
+    """The course's rigid-parts model: one capsule per bone, each moving rigidly with its
+    segment (one-influence skin), with the built-in motions."""
+    from .rigid import rigid_parts
+
+    data = load_default()
+    sk = data.skeleton
+    rest = Posture.rest(sk)
+    return Character(
+        sk,
+        [rigid_parts(sk)],
+        rest=rest,
+        motions=list(data.motions.values()),
+        name="animkit_humanoid_rigid",
+    )

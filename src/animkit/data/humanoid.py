@@ -3,8 +3,9 @@ rest pose a T-pose (arms along +-X, palms down).
 
 Joint axes in the rest pose are the world axes. Flexion directions, for authoring poses:
 
-* hips, shoulders (after the arm is lowered) and the spine flex forward with a *negative*
-  rotation about X; knees flex with a *positive* rotation about X (hinge);
+* hips and shoulders (after the arm is lowered) flex forward with a *negative* rotation about
+  X, the spine, neck and head bend forward with a *positive* one (they point up, the limbs
+  down); knees flex with a *positive* rotation about X (hinge);
 * elbows are hinges about the vertical axis in the rest pose (``-Y`` on the left, ``+Y`` on the
   right) so a positive angle bends the forearm forward;
 * ankles dorsiflex (toes up) with a negative rotation about X.

@@ -91,7 +91,7 @@ def _gait(skeleton: Skeleton, period: float, stride: float, run: bool, cycles: i
             y = base + bob * 0.5 * (1 + np.cos(4 * np.pi * (phase - 0.125)))
         yaw = -4.0 * np.cos(2 * np.pi * phase)
         roll = 2.5 * np.sin(4 * np.pi * phase)
-        lean = -4.0 if not run else -12.0
+        lean = 4.0 if not run else 12.0  # forward trunk lean (+X tilts the spine forward)
         swing_l = 0.6 * hip[q]  # left arm moves with the right leg
         swing_r = 0.6 * hip[p]
         elbow_base = 15.0 if not run else 75.0
@@ -238,13 +238,13 @@ def _crouch(depth: float) -> dict:
     drop = 0.42 * (1 - np.cos(np.deg2rad(hip))) + 0.40 * (1 - np.cos(np.deg2rad(knee - hip)))
     return {
         "root": (0.0, 0.945 - drop, 0.0),
-        "pelvis": (-25.0 * depth, 0.0, 0.0),
-        "spine": (-10.0 * depth, 0.0, 0.0),
-        "chest": (-5.0 * depth, 0.0, 0.0),
-        "neck": (15.0 * depth, 0.0, 0.0),
-        "head": (10.0 * depth, 0.0, 0.0),
-        "left_thigh": (-hip + 25.0 * depth, -3.0, 3.0),
-        "right_thigh": (-hip + 25.0 * depth, 3.0, -3.0),
+        "pelvis": (25.0 * depth, 0.0, 0.0),
+        "spine": (10.0 * depth, 0.0, 0.0),
+        "chest": (5.0 * depth, 0.0, 0.0),
+        "neck": (-15.0 * depth, 0.0, 0.0),
+        "head": (-10.0 * depth, 0.0, 0.0),
+        "left_thigh": (-hip - 25.0 * depth, -3.0, 3.0),
+        "right_thigh": (-hip - 25.0 * depth, 3.0, -3.0),
         "left_shin": knee,
         "right_shin": knee,
         "left_foot": (ankle - 0.0, 0.0, -3.0),

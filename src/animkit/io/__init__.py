@@ -33,15 +33,21 @@ def load(path: str | PathLike[str], **options: Any) -> Any:
       :class:`~animkit.Character` with its animations.
     * ``.obj``: :func:`animkit.io.obj.read_obj`, a :class:`~animkit.Mesh`.
     * ``builtin:NAME``: a motion of the built-in character (``builtin:walk``, ...), see
-      :func:`animkit.data.load_default`.
+      :func:`animkit.data.load_default`; ``builtin:character`` is the skinned character with
+      all its motions, ``builtin:rigid`` the rigid-parts model.
 
     Raises:
         ParseError: the file cannot be read (names the file, line and field).
     """
     spath = os.fspath(path)
     if spath.startswith(BUILTIN_PREFIX):
-        from ..data import builtin_motion
+        from ..data import builtin_motion, load_character, load_rigid_character
 
+        name = spath[len(BUILTIN_PREFIX) :]
+        if name in ("character", "rigid"):
+            if options:
+                raise TypeError(f"unexpected options for a built-in character: {sorted(options)}")
+            return load_character() if name == "character" else load_rigid_character()
         fps = options.pop("fps", 30.0)
         if options:
             raise TypeError(f"unexpected options for a built-in motion: {sorted(options)}")

@@ -546,7 +546,8 @@ def _build(r: _Reader, name: str | None) -> Character:
                 if skin_i is None or not sets:
                     if skin_i is not None:
                         warnings.warn(
-                            f"{r.path}: mesh {label!r} has a skin but no JOINTS/WEIGHTS; drawn rigidly",
+                            f"{r.path}: mesh {label!r} has a skin but no JOINTS/WEIGHTS; "
+                            "drawn rigidly",
                             AnimkitWarning,
                             stacklevel=3,
                         )
@@ -572,7 +573,8 @@ def _build(r: _Reader, name: str | None) -> Character:
                 if np.any(bad):
                     v = int(np.argwhere(bad)[0, 0])
                     raise r.error(
-                        f"vertex {v} uses joint {int(idx[v][bad[v]][0])} of a {len(joints)}-joint skin",
+                        f"vertex {v} uses joint {int(idx[v][bad[v]][0])} of a "
+                        f"{len(joints)}-joint skin",
                         f"meshes[{mi}].primitives[{pi}].attributes.JOINTS_0",
                     )
                 idx = np.where(w > 0, idx, 0)
@@ -755,7 +757,8 @@ def _animation(
         {"rotation": rot, "translation": trans, "scale": scale}[path][j] = track
     if skipped:
         warnings.warn(
-            f"{r.path}: {where}: {skipped} channel(s) skipped (morph weights or nodes outside the skeleton)",
+            f"{r.path}: {where}: {skipped} channel(s) skipped "
+            "(morph weights or nodes outside the skeleton)",
             AnimkitWarning,
             stacklevel=3,
         )

@@ -1,0 +1,426 @@
+"""glTF 2.0: skinning against three.js, round trips, BVH <-> glTF, the file features."""
+
+from __future__ import annotations
+
+import base64
+import json
+import struct
+import warnings
+
+import numpy as np
+import pytest
+
+import animkit
+from animkit import AnimkitWarning, ParseError
+from animkit.io.gltf import read_gltf
+from animkit.skinning import Character
+
+MODELS = {
+    "RiggedSimple": "gltf/khronos_via_delfem2/RiggedSimple.glb",
+    "RiggedFigure": "gltf/khronos_via_delfem2/RiggedFigure.glb",
+    "CesiumMan": "gltf/khronos_via_delfem2/CesiumMan.glb",
+    "Fox": "gltf/khronos_via_bevy/Fox.glb",
+    "SimpleSkin": "gltf/khronos_via_bevy/SimpleSkin.gltf",
+}
+
+
+def load_quiet(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AnimkitWarning)
+        return animkit.load(path)
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_skinned_vertices_match_threejs(shared_data, name):
+    char = load_quiet(shared_data / MODELS[name])
+    ref = json.loads(
+        (shared_data / f"reference/gltf_skinning_threejs/{name}_skinned_ref.json").read_text()
+    )
+    clip = char.motions[ref["clip_index"]]
+    for sample in ref["samples"]:
+        pose = clip.posture_at(sample["time_s"])
+        ours = char.skin(pose)
+        for k, mesh_ref in enumerate(sample["meshes"]):
+            theirs = np.asarray(mesh_ref["skinned_world_positions_xyz"]).reshape(-1, 3)
+            size = np.ptp(theirs, axis=0).max()
+            assert ours[k].shape == theirs.shape
+            assert np.abs(ours[k] - theirs).max() <= 1e-4 * size, (name, sample["time_s"])
+        # joint world matrices too (SimpleSkin's are three.js's unnormalised ones: see its notes)
+        if name != "SimpleSkin":
+            frames = pose.forward_kinematics().matrices[char.meshes[0].joints]
+            theirs_m = (
+                np.asarray(sample["joint_world_matrices_colmajor"])
+                .reshape(-1, 4, 4)
+                .transpose(0, 2, 1)
+            )
+            assert np.abs(frames - theirs_m).max() <= 1e-4 * size
+
+
+def test_character_api(shared_data):
+    with pytest.warns(AnimkitWarning, match="renormalised"):
+        char = animkit.load(shared_data / MODELS["CesiumMan"])
+    assert isinstance(char, Character)
+    assert len(char.meshes) == 1 and char.meshes[0].mesh.num_vertices == 3273
+    assert char.meshes[0].mesh.normals is not None and char.meshes[0].mesh.uvs is not None
+    w = char.meshes[0].bone_weights
+    assert np.allclose(w.sum(axis=1), 1.0)
+    fox = load_quiet(shared_data / MODELS["Fox"])
+    assert [m.name for m in fox.motions] == ["Survey", "Walk", "Run"]
+    # vertices in POSITION accessor order; rest skinning reproduces the bind shape
+    rest = fox.skin()[0]
+    assert rest.shape == (1728, 3)
+    # skinning a whole motion at once equals posture by posture
+    m = fox.motion("Walk").to_motion(30)
+    batch = fox.skin(m)[0]
+    assert batch.shape == (len(m), 1728, 3)
+    assert np.allclose(batch[5], fox.skin(m.posture(5))[0], atol=1e-9)
+    lbs, nrm = fox.skin(m.posture(3), normals=True)[0]
+    assert np.allclose(np.linalg.norm(nrm, axis=-1), 1.0)
+    dqs = fox.skin(m.posture(3), method="dqs")[0]
+    assert np.abs(dqs - lbs).max() < 0.1 * np.ptp(rest, axis=0).max()
+
+
+@pytest.mark.parametrize("name", [*list(MODELS), "rig_transfer"])
+@pytest.mark.parametrize("ext", [".glb", ".gltf"])
+def test_write_read_round_trip(shared_data, tmp_path, name, ext):
+    rel = MODELS.get(name, "gltf/delfem2/rig_transfer_from_bvh.glb")
+    a = load_quiet(shared_data / rel)
+    out = tmp_path / f"out{ext}"
+    animkit.save(a, out)
+    b = load_quiet(out)
+    assert b.skeleton.names == a.skeleton.names
+    assert [m.name for m in b.motions] == [m.name for m in a.motions]
+    size = max(np.ptp(m.mesh.vertices, axis=0).max() for m in a.meshes)
+    for va, vb in zip(a.skin(), b.skin(), strict=True):
+        assert np.abs(va - vb).max() <= 1e-5 * size
+    for ma, mb in zip(a.motions, b.motions, strict=True):
+        for t in np.linspace(ma.start_time, ma.end_time, 4):
+            pa, pb = ma.posture_at(t), mb.posture_at(t)
+            assert np.abs(pa.joint_positions() - pb.joint_positions()).max() <= 1e-5 * size
+            for va, vb in zip(a.skin(pa), b.skin(pb), strict=True):
+                assert np.abs(va - vb).max() <= 1e-5 * size
+
+
+def test_bvh_to_gltf_and_back(shared_data, tmp_path):
+    m = animkit.load(shared_data / "bvh/cmu_cgspeed_fairmotion/01_01.bvh")
+    animkit.save(m, tmp_path / "a.glb")
+    char = animkit.load(tmp_path / "a.glb")
+    assert char.skeleton.names == m.skeleton.names and not char.meshes
+    km = char.motions[0]
+    rot, root, tr, sc = km.sample_arrays(km.key_times)
+    pos = animkit.kinematics.joint_positions_arrays(char.skeleton, rot, root, tr, sc)
+    height = 27.0
+    assert np.abs(pos - m.joint_positions()).max() <= 1e-5 * height  # float32 storage
+    animkit.save(char, tmp_path / "b.bvh")
+    back = animkit.load(tmp_path / "b.bvh")
+    assert back.num_frames == m.num_frames
+    assert back.frame_time == pytest.approx(m.frame_time, rel=1e-6)
+    assert np.abs(back.joint_positions() - m.joint_positions()).max() <= 1e-4 * height
+
+
+def test_bvh_played_on_skinned_mesh(shared_data):
+    """delfem2's mesh carries the CMU joint names: a CMU BVH binds to it by name."""
+    char = load_quiet(shared_data / "gltf/delfem2/rig_transfer_from_bvh.glb")
+    walk = animkit.load(shared_data / "bvh/cmu_cgspeed_delfem2/walk.bvh")
+    bound = char.bind(walk)
+    assert bound.skeleton is char.skeleton and bound.num_frames == walk.num_frames
+    verts = char.skin(bound[::40])[0]
+    assert np.all(np.isfinite(verts))
+    # the mesh follows the root: its centre moves with the BVH's hips
+    hips = walk.joint_positions()[::40, 0]
+    centre = verts.mean(axis=1)
+    move_mesh = centre[-1] - centre[0]
+    move_hips = hips[-1] - hips[0]
+    assert np.linalg.norm(move_mesh - move_hips) < 0.1 * np.linalg.norm(move_hips) + 1.0
+    # hands: the vertices nearest the hand joint at rest stay near it when posed
+    sk = char.skeleton
+    hand = sk.index("LeftHand")
+    rest_pos = char.rest_posture.joint_positions()[hand]
+    near = np.argsort(np.linalg.norm(char.skin()[0] - rest_pos, axis=1))[:20]
+    posed_hand = bound[::40].joint_positions()[:, hand]
+    assert np.all(np.linalg.norm(verts[:, near].mean(axis=1) - posed_hand, axis=1) < 2.0)
+
+
+# ------------------------------------------------------------------------- file features
+
+
+def _mini_gltf(**over):
+    """A two-joint skinned triangle strip, buffers as a data URI."""
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], np.float32)
+    joints = np.array([[0, 0, 0, 0], [0, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]], np.uint8)
+    weights = np.array([[1, 0, 0, 0]] * 4, np.float32)
+    ibm = np.stack([np.eye(4), np.eye(4)]).astype(np.float32)
+    ibm[1, 3, 1] = -1.0  # column-major: translation (0, -1, 0) of joint 1
+    times = np.array([0.0, 1.0], np.float32)
+    rot = np.array([[0, 0, 0, 1], [0, 0, np.sin(0.25 * np.pi), np.cos(0.25 * np.pi)]], np.float32)
+    blobs = [
+        pos.tobytes(),
+        joints.tobytes(),
+        weights.tobytes(),
+        ibm.tobytes(),
+        times.tobytes(),
+        rot.tobytes(),
+        np.array([0, 1, 2, 2, 1, 3], np.uint16).tobytes(),
+    ]
+    offs = np.cumsum([0] + [len(b) for b in blobs])
+    buf = b"".join(blobs)
+    doc = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 2]}],
+        "nodes": [
+            {"name": "root", "children": [1]},
+            {"name": "tip", "translation": [0, 1, 0]},
+            {"name": "skin", "mesh": 0, "skin": 0},
+        ],
+        "meshes": [
+            {
+                "primitives": [
+                    {"attributes": {"POSITION": 0, "JOINTS_0": 1, "WEIGHTS_0": 2}, "indices": 6}
+                ]
+            }
+        ],
+        "skins": [{"joints": [0, 1], "inverseBindMatrices": 3}],
+        "animations": [
+            {
+                "samplers": [{"input": 4, "output": 5, "interpolation": "LINEAR"}],
+                "channels": [{"sampler": 0, "target": {"node": 1, "path": "rotation"}}],
+            }
+        ],
+        "buffers": [
+            {
+                "byteLength": len(buf),
+                "uri": "data:application/octet-stream;base64," + base64.b64encode(buf).decode(),
+            }
+        ],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": int(offs[i]), "byteLength": len(blobs[i])} for i in range(7)
+        ],
+        "accessors": [
+            {
+                "bufferView": 0,
+                "componentType": 5126,
+                "count": 4,
+                "type": "VEC3",
+                "min": [0, 0, 0],
+                "max": [1, 1, 0],
+            },
+            {"bufferView": 1, "componentType": 5121, "count": 4, "type": "VEC4"},
+            {"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC4"},
+            {"bufferView": 3, "componentType": 5126, "count": 2, "type": "MAT4"},
+            {
+                "bufferView": 4,
+                "componentType": 5126,
+                "count": 2,
+                "type": "SCALAR",
+                "min": [0],
+                "max": [1],
+            },
+            {"bufferView": 5, "componentType": 5126, "count": 2, "type": "VEC4"},
+            {"bufferView": 6, "componentType": 5123, "count": 6, "type": "SCALAR"},
+        ],
+    }
+    for k, v in over.items():
+        doc[k] = v
+    return doc
+
+
+def _write(tmp_path, doc, name="m.gltf"):
+    p = tmp_path / name
+    p.write_text(json.dumps(doc))
+    return p
+
+
+def test_minimal_file_semantics(tmp_path):
+    char = read_gltf(_write(tmp_path, _mini_gltf()))
+    assert char.skeleton.names == ("root", "tip")
+    clip = char.motions[0]
+    rest = char.skin(clip.posture_at(0.0))[0]
+    assert np.allclose(rest, [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], atol=1e-6)
+    turned = char.skin(clip.posture_at(1.0))[0]  # tip joint turned 90 deg about Z at (0, 1, 0)
+    assert np.allclose(turned[2:], [[0, 1, 0], [0, 2, 0]], atol=1e-6)
+    half = char.skin(clip.posture_at(0.5))[0]
+    c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)
+    assert np.allclose(half[3], [c, 1 + s, 0], atol=1e-6)
+
+
+def test_step_and_cubicspline(tmp_path):
+    doc = _mini_gltf()
+    doc["animations"][0]["samplers"][0]["interpolation"] = "STEP"
+    step = read_gltf(_write(tmp_path, doc)).motions[0]
+    assert np.allclose(step.posture_at(0.9).rotations[1], [1, 0, 0, 0])
+    # CUBICSPLINE: in-tangent, value, out-tangent per key; zero tangents = smoothstep
+    rot = np.array(
+        [
+            [0, 0, 0, 0],
+            [0, 0, 0, 1],
+            [0, 0, 0, 0],
+            [0, 0, 0, 0],
+            [0, 0, np.sin(0.25 * np.pi), np.cos(0.25 * np.pi)],
+            [0, 0, 0, 0],
+        ],
+        np.float32,
+    )
+    doc = _mini_gltf()
+    buf = base64.b64decode(doc["buffers"][0]["uri"].split(",", 1)[1]) + rot.tobytes()
+    doc["buffers"][0] = {
+        "byteLength": len(buf),
+        "uri": "data:application/octet-stream;base64," + base64.b64encode(buf).decode(),
+    }
+    doc["bufferViews"].append(
+        {"buffer": 0, "byteOffset": len(buf) - rot.nbytes, "byteLength": rot.nbytes}
+    )
+    doc["accessors"].append({"bufferView": 7, "componentType": 5126, "count": 6, "type": "VEC4"})
+    doc["animations"][0]["samplers"][0] = {"input": 4, "output": 7, "interpolation": "CUBICSPLINE"}
+    cubic = read_gltf(_write(tmp_path, doc)).motions[0]
+    q = cubic.posture_at(0.5).rotations[1]
+    # smoothstep(0.5) = 0.5 of the way in component space, then normalised
+    mid = np.array([1 + np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)]) / 2
+    assert np.allclose(q, mid / np.linalg.norm(mid), atol=1e-6)
+    q25 = cubic.posture_at(0.25).rotations[1]
+    s = 3 * 0.25**2 - 2 * 0.25**3
+    v = np.array([1 - s + s * np.cos(np.pi / 4), 0, 0, s * np.sin(np.pi / 4)])
+    assert np.allclose(q25, v / np.linalg.norm(v), atol=1e-6)
+
+
+def test_sparse_normalized_and_many_influences(tmp_path):
+    doc = _mini_gltf()
+    buf = bytearray(base64.b64decode(doc["buffers"][0]["uri"].split(",", 1)[1]))
+    start = len(buf)
+    # sparse: move vertex 3 to (2, 2, 0) on top of the POSITION accessor
+    buf += (
+        np.array([3], np.uint16).tobytes() + b"\x00\x00" + np.array([2, 2, 0], np.float32).tobytes()
+    )
+    # normalized ubyte weights in a second set (all zero) and a JOINTS_1
+    w8 = np.zeros((4, 4), np.uint8)
+    w8[:, 0] = 0
+    buf += w8.tobytes() + np.zeros((4, 4), np.uint8).tobytes()
+    doc["buffers"][0] = {
+        "byteLength": len(buf),
+        "uri": "data:application/octet-stream;base64," + base64.b64encode(bytes(buf)).decode(),
+    }
+    n = len(doc["bufferViews"])
+    doc["bufferViews"] += [
+        {"buffer": 0, "byteOffset": start, "byteLength": 2},
+        {"buffer": 0, "byteOffset": start + 4, "byteLength": 12},
+        {"buffer": 0, "byteOffset": start + 16, "byteLength": 16},
+        {"buffer": 0, "byteOffset": start + 32, "byteLength": 16},
+    ]
+    doc["accessors"][0]["sparse"] = {
+        "count": 1,
+        "indices": {"bufferView": n, "componentType": 5123},
+        "values": {"bufferView": n + 1},
+    }
+    na = len(doc["accessors"])
+    doc["accessors"] += [
+        {
+            "bufferView": n + 2,
+            "componentType": 5121,
+            "normalized": True,
+            "count": 4,
+            "type": "VEC4",
+        },
+        {"bufferView": n + 3, "componentType": 5121, "count": 4, "type": "VEC4"},
+    ]
+    doc["meshes"][0]["primitives"][0]["attributes"].update({"WEIGHTS_1": na, "JOINTS_1": na + 1})
+    char = read_gltf(_write(tmp_path, doc))
+    sm = char.meshes[0]
+    assert sm.bone_indices.shape == (4, 8)  # both sets kept
+    assert np.allclose(sm.mesh.vertices[3], [2, 2, 0])
+
+
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        (lambda d: d["accessors"][0].update(count=400), "accessors[0]"),
+        (lambda d: d["bufferViews"][0].update(byteLength=10**6), "bufferViews[0]"),
+        (lambda d: d["meshes"][0]["primitives"][0].update(indices=99), "indices"),
+        (lambda d: d["skins"][0].update(joints=[0, 7]), "skins[0].joints[1]"),
+        (lambda d: d["nodes"][0].update(children=[1, 1]), "nodes[0].children[1]"),
+        (lambda d: d["accessors"][1].update(componentType=1234), "accessors[1].componentType"),
+        (
+            lambda d: d["animations"][0]["samplers"][0].update(interpolation="BOUNCY"),
+            "interpolation",
+        ),
+        (lambda d: d["meshes"][0]["primitives"][0]["attributes"].pop("POSITION"), "attributes"),
+        (
+            lambda d: d["nodes"].append({"name": "orphan"}) or d["skins"][0].update(joints=[0, 3]),
+            "skins[0].joints[1]",
+        ),
+        (lambda d: d.update(asset={"version": "1.0"}), "asset.version"),
+    ],
+)
+def test_bad_files_name_the_field(tmp_path, change, field):
+    doc = _mini_gltf()
+    change(doc)
+    with pytest.raises(ParseError) as e:
+        read_gltf(_write(tmp_path, doc))
+    assert field in str(e.value), str(e.value)
+
+
+def test_nan_weights_and_out_of_range_joints(tmp_path):
+    doc = _mini_gltf()
+    buf = bytearray(base64.b64decode(doc["buffers"][0]["uri"].split(",", 1)[1]))
+    off = doc["bufferViews"][2]["byteOffset"]
+    buf[off : off + 4] = np.array([np.nan], np.float32).tobytes()
+    doc["buffers"][0]["uri"] = (
+        "data:application/octet-stream;base64," + base64.b64encode(bytes(buf)).decode()
+    )
+    with pytest.raises(ParseError, match="non-finite"):
+        read_gltf(_write(tmp_path, doc))
+    doc = _mini_gltf()
+    buf = bytearray(base64.b64decode(doc["buffers"][0]["uri"].split(",", 1)[1]))
+    off = doc["bufferViews"][1]["byteOffset"]
+    buf[off] = 9
+    doc["buffers"][0]["uri"] = (
+        "data:application/octet-stream;base64," + base64.b64encode(bytes(buf)).decode()
+    )
+    with pytest.raises(ParseError, match="2-joint skin"):
+        read_gltf(_write(tmp_path, doc))
+
+
+def test_external_buffers_stay_in_the_folder(tmp_path):
+    doc = _mini_gltf()
+    data = base64.b64decode(doc["buffers"][0]["uri"].split(",", 1)[1])
+    (tmp_path / "m.bin").write_bytes(data)
+    doc["buffers"][0]["uri"] = "m.bin"
+    assert read_gltf(_write(tmp_path, doc)).meshes
+    doc["buffers"][0]["uri"] = "../m.bin"
+    with pytest.raises(ParseError, match="outside"):
+        read_gltf(_write(tmp_path, doc))
+
+
+def test_truncated_and_mutated_glb(shared_data, tmp_path):
+    """Mutated versions of the shared GLB files load or raise ParseError naming a field."""
+    rng = np.random.default_rng(7)
+    outcomes = {"ok": 0, "error": 0}
+    for rel in (MODELS["RiggedSimple"], MODELS["RiggedFigure"], MODELS["Fox"]):
+        data = (shared_data / rel).read_bytes()
+        json_len = struct.unpack_from("<I", data, 12)[0]
+        for k in range(40):
+            kind = k % 5
+            b = bytearray(data)
+            if kind == 0:
+                b = b[: rng.integers(0, len(b))]
+            elif kind == 1:  # garbage in the binary chunk
+                i = rng.integers(20 + json_len, len(b))
+                b[i : i + 16] = rng.integers(0, 256, 16).astype(np.uint8).tobytes()[: len(b) - i]
+            elif kind == 2:  # garbage in the JSON chunk
+                i = rng.integers(20, 20 + json_len)
+                b[i] = rng.integers(0, 256)
+            elif kind == 3:  # NaN floats in the binary chunk
+                i = rng.integers(20 + json_len, len(b) - 4) & ~3
+                b[i : i + 4] = np.array([np.nan], np.float32).tobytes()
+            else:  # a wrong length in the header
+                b[8:12] = struct.pack("<I", len(b) + int(rng.integers(1, 100)))
+            p = tmp_path / f"m{k}.glb"
+            p.write_bytes(bytes(b))
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    read_gltf(p)
+                outcomes["ok"] += 1
+            except ParseError as exc:
+                assert exc.field is not None or exc.line is not None, str(exc)
+                outcomes["error"] += 1
+    assert outcomes["error"] > 40

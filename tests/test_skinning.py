@@ -1,0 +1,196 @@
+"""Skinning: kernels against a direct formula, batch path, DQS properties, built-in character."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from animkit import rotations as R
+from animkit.data import load_character, load_rigid_character
+from animkit.data.body_mesh import BODY_FILE, GENERATOR_VERSION, generate_body, load_body
+from animkit.skinning import (
+    Mesh,
+    SkinnedMesh,
+    SkinningError,
+    dual_quaternion_skinning,
+    linear_blend_skinning,
+    normalize_weights,
+)
+
+
+def random_setup(rng, f=3, b=6, v=200, k=4):
+    q = R.quat_normalize(rng.normal(size=(f, b, 4)))
+    bones = np.concatenate([R.quat_to_matrix(q), rng.normal(size=(f, b, 3, 1))], axis=-1)
+    idx = rng.integers(0, b, (v, k))
+    w = rng.random((v, k))
+    w /= w.sum(axis=1, keepdims=True)
+    verts = rng.normal(size=(v, 3))
+    nrm = R.quat_apply(R.quat_normalize(rng.normal(size=(v, 4))), [0.0, 0.0, 1.0])
+    return bones, idx, w, verts, nrm
+
+
+def naive_lbs(bones, idx, w, verts):
+    m = bones[:, idx]  # (F, V, K, 3, 4)
+    p = np.einsum("fvkij,vj->fvki", m[..., :3], verts) + m[..., 3]
+    return np.einsum("vk,fvki->fvi", w, p)
+
+
+def test_lbs_matches_formula_single_and_batch():
+    rng = np.random.default_rng(0)
+    for f in (1, 3, 20):  # kernel path and matrix-product path
+        bones, idx, w, verts, nrm = random_setup(rng, f=f)
+        pos, n = linear_blend_skinning(bones, idx, w, verts, nrm)
+        assert np.allclose(pos, naive_lbs(bones, idx, w, verts), atol=1e-10)
+        lin = np.einsum("vk,fvkij->fvij", w, bones[:, idx][..., :3])
+        ref_n = np.einsum("fvij,vj->fvi", lin, nrm)
+        ref_n /= np.linalg.norm(ref_n, axis=-1, keepdims=True)
+        assert np.allclose(n, ref_n, atol=1e-10)
+    p32 = linear_blend_skinning(bones, idx, w, verts, dtype=np.float32)
+    assert np.allclose(p32, naive_lbs(bones, idx, w, verts), atol=1e-4)
+
+
+def test_rigid_influence_is_exact_for_both_methods():
+    rng = np.random.default_rng(1)
+    bones, idx, w, verts, _ = random_setup(rng, f=2, k=1)
+    w = np.ones_like(w)
+    ref = naive_lbs(bones, idx, w, verts)
+    assert np.allclose(linear_blend_skinning(bones, idx, w, verts), ref, atol=1e-10)
+    assert np.allclose(dual_quaternion_skinning(bones, idx, w, verts), ref, atol=1e-10)
+
+
+def test_dqs_avoids_candy_wrapper():
+    """Two bones, the second twisted 180 degrees about the shared axis: LBS collapses the
+    vertices halfway to the axis, DQS keeps their distance."""
+    theta = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    verts = np.stack([np.zeros(16), np.cos(theta), np.sin(theta)], axis=1)  # ring around X
+    idx = np.tile([0, 1], (16, 1))
+    w = np.full((16, 2), 0.5)
+    twist = R.quat_to_matrix(R.quat_from_axis_angle([1.0, 0, 0], np.pi * 0.999))
+    bones = np.zeros((1, 2, 3, 4))
+    bones[0, 0, :, :3] = np.eye(3)
+    bones[0, 1, :, :3] = twist
+    lbs = linear_blend_skinning(bones, idx, w, verts)[0]
+    dqs = dual_quaternion_skinning(bones, idx, w, verts)[0]
+    r_lbs = np.linalg.norm(lbs[:, 1:], axis=1)
+    r_dqs = np.linalg.norm(dqs[:, 1:], axis=1)
+    assert r_lbs.max() < 0.05  # collapsed
+    assert np.allclose(r_dqs, 1.0, atol=1e-6)  # volume kept
+
+
+def test_normalize_weights_and_validation():
+    with pytest.warns(UserWarning, match="renormalised"):
+        _idx, w = normalize_weights([[0, 1], [1, 0]], [[0.1, 0.1], [0.5, 0.5]])
+    assert np.allclose(w.sum(axis=1), 1.0)
+    _, w0 = normalize_weights([[2, 1]], [[0.0, 0.0]], warn=False)
+    assert np.allclose(w0, [[1.0, 0.0]])
+    with pytest.raises(SkinningError, match="non-finite"):
+        normalize_weights([[0]], [[np.nan]])
+    with pytest.raises(SkinningError, match="negative"):
+        normalize_weights([[0, 1]], [[1.5, -0.5]])
+    mesh = Mesh.make("m", np.zeros((2, 3)), np.zeros((0, 3)))
+    with pytest.raises(SkinningError, match="bone"):
+        SkinnedMesh.make(mesh, [0], np.eye(4)[None], [[3], [0]], [[1.0], [1.0]])
+    with pytest.raises(SkinningError, match="face index"):
+        Mesh.make("bad", np.zeros((3, 3)), [[0, 1, 5]])
+
+
+@pytest.fixture(scope="module")
+def character():
+    return load_character()
+
+
+def test_builtin_body_mesh(character):
+    sm = character.meshes[0]
+    v, f = sm.mesh.vertices, sm.mesh.faces
+    assert 5000 <= len(v) <= 20000
+    # one closed piece: every edge shared by exactly two triangles, genus 0
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(e, axis=0, return_counts=True)
+    assert np.all(counts == 2)
+    assert len(v) - len(counts) + len(f) == 2
+    # human-sized and standing on the ground, arms out (T-pose)
+    lo, hi = sm.mesh.bounds()
+    assert abs(lo[1]) < 0.02 and 1.65 < hi[1] < 1.8 and hi[0] - lo[0] > 1.6
+    assert sm.num_influences == 4 and np.allclose(sm.bone_weights.sum(axis=1), 1.0, atol=1e-6)
+
+
+def test_builtin_weights_are_smooth(character):
+    """Across every mesh edge the weight vectors change little (no hard seams at joints)."""
+    sm = character.meshes[0]
+    n = len(character.skeleton)
+    dense = sm.weight_matrix(n).toarray()
+    f = sm.mesh.faces
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    jump = np.abs(dense[e[:, 0]] - dense[e[:, 1]]).sum(axis=1)
+    assert np.percentile(jump, 99) < 0.25
+    assert jump.max() < 1.0
+    # the knee region blends thigh and shin
+    knee = character.rest_posture.joint_positions()[character.skeleton.index("left_shin")]
+    near = np.linalg.norm(sm.mesh.vertices - knee, axis=1) < 0.06
+    names = character.skeleton.names
+    thigh, shin = names.index("left_thigh"), names.index("left_shin")
+    assert dense[near][:, thigh].max() > 0.3 and dense[near][:, shin].max() > 0.3
+
+
+def test_builtin_skinning_follows_the_skeleton(character):
+    walk = character.motion("walk").to_motion(30)
+    verts = character.skin(walk[::10])[0]
+    joints = walk[::10].joint_positions()
+    sk = character.skeleton
+    rest_v = character.skin()[0]
+    for name in ("head", "left_hand", "right_foot"):
+        j = sk.index(name)
+        near = np.argsort(
+            np.linalg.norm(rest_v - character.rest_posture.joint_positions()[j], axis=1)
+        )[:30]
+        assert np.all(np.linalg.norm(verts[:, near].mean(axis=1) - joints[:, j], axis=1) < 0.08), (
+            name
+        )
+
+
+def test_shipped_body_is_what_the_generator_makes():
+    shipped = load_body()
+    assert int(shipped["version"]) == GENERATOR_VERSION and BODY_FILE.exists()
+    fresh = generate_body(float(shipped["voxel"]))
+    assert fresh["faces"].shape == shipped["faces"].shape
+    assert np.array_equal(fresh["faces"], shipped["faces"])
+    assert np.allclose(fresh["vertices"], shipped["vertices"], atol=1e-6)
+    assert np.array_equal(fresh["joint_indices"], shipped["joint_indices"])
+    assert np.allclose(fresh["joint_weights"], shipped["joint_weights"], atol=1e-5)
+
+
+def test_rigid_parts_model():
+    rig = load_rigid_character()
+    sm = rig.meshes[0]
+    assert sm.num_influences == 1
+    pose = rig.motion("wave").posture_at(1.0)
+    verts = rig.skin(pose)[0]
+    frames = pose.forward_kinematics()
+    # every vertex keeps its position in its segment's frame
+    seg = sm.joints[sm.bone_indices[:, 0]]
+    rest_frames = rig.rest_posture.forward_kinematics()
+    local = np.einsum(
+        "vji,vj->vi", rest_frames.rotations[seg], sm.mesh.vertices - rest_frames.positions[seg]
+    )
+    back = np.einsum("vij,vj->vi", frames.rotations[seg], local) + frames.positions[seg]
+    assert np.allclose(verts, back, atol=1e-9)
+
+
+def test_planar_batch_with_caller_buffers():
+    rng = np.random.default_rng(3)
+    bones, idx, w, verts, nrm = random_setup(rng, f=12)
+    from animkit.skinning import lbs_batch_planar
+
+    out_p = np.empty((12, 3, len(verts)), np.float32)
+    out_n = np.empty((12, 3, len(verts)), np.float32)
+    p, n = lbs_batch_planar(
+        bones, idx, w, verts, nrm, dtype=np.float32, out_positions=out_p, out_normals=out_n
+    )
+    assert p is out_p and n is out_n
+    ref_p, ref_n = linear_blend_skinning(bones[:3], idx, w, verts, nrm)  # kernel path
+    assert np.allclose(p[:3].transpose(0, 2, 1), ref_p, atol=1e-4)
+    assert np.allclose(n[:3].transpose(0, 2, 1), ref_n, atol=1e-4)
+    with pytest.raises(SkinningError, match="out_positions"):
+        lbs_batch_planar(
+            bones, idx, w, verts, dtype=np.float32, out_positions=np.empty((2, 3, 3), np.float32)
+        )

@@ -5,17 +5,17 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: demo test lint bench clean install
+.PHONY: demo test lint bench clean install screenshots
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e '.[dev]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e '.[viewer,dev]'
 	touch $(STAMP)
 
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m animkit.demo
+	$(VENV)/bin/animkit view
 
 test: $(STAMP)
 	$(PY) -m ruff check src tests benchmarks
@@ -27,6 +27,12 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_bvh.py
+	$(PY) benchmarks/bench_skinning.py
+	$(PY) benchmarks/bench_render.py
+	$(PY) benchmarks/bench_viewer.py
+
+screenshots: $(STAMP)
+	$(PY) docs/make_screenshots.py
 
 clean:
 	rm -rf $(VENV) out build src/*.egg-info

@@ -256,6 +256,74 @@ def cmd_positions(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    from .viewer import serve
+
+    for f in args.files:
+        if not f.startswith("builtin:") and not os.path.isfile(f):
+            raise _UsageError(f"{f}: no such file")
+    if args.dir and not os.path.isdir(args.dir):
+        raise _UsageError(f"{args.dir}: not a folder")
+    serve(args.files, folder=args.dir, host=args.host, port=args.port, test_mode=args.test_mode)
+    return 0
+
+
+def _parse_size(spec: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in spec.lower().split("x"))
+    except ValueError:
+        raise _UsageError(f"--size must look like 640x480, got {spec!r}") from None
+    return w, h
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from .render import render_motion
+    from .skinning import Character
+
+    collected: list[str] = []
+    obj = _load(args.input, args, collected)
+    character = None
+    if isinstance(obj, Character):
+        character = obj
+        motion = _as_motion(obj, args) if obj.motions else None
+        if motion is None:
+            raise _UsageError("the file has no animation to render")
+    else:
+        motion = _as_motion(obj, args)
+        from .viewer.library import _builtin_body_for
+
+        character = _builtin_body_for(motion)
+    if args.on:
+        target = _load(args.on, args, collected)
+        if not isinstance(target, Character):
+            raise _UsageError("--on needs a skinned character (.glb/.gltf or builtin:character)")
+        motion = target.bind(motion)
+        character = target
+    motion = _convert_options(motion, argparse.Namespace(scale=args.scale, up=args.up, fps=None))
+    if args.scale is not None or args.up is not None:
+        character = None  # the skin is in the file's units and axes
+    frames = _parse_frames(args.frames, motion.num_frames) if args.frames else None
+    skin = not args.no_skin
+    skeleton = args.skeleton or character is None or not skin
+    _print_warnings(collected)
+    out = render_motion(
+        motion,
+        args.output,
+        character=character,
+        skeleton=skeleton,
+        skin=skin,
+        size=_parse_size(args.size),
+        fps=args.fps,
+        frames=frames,
+        sheet=args.sheet,
+        azimuth=args.azimuth,
+        elevation=args.elevation,
+        progress=not args.quiet,
+    )
+    print(f"wrote {out}")
+    return 0
+
+
 def _csv_field(s: str) -> str:
     return '"' + s.replace('"', '""') + '"' if any(c in s for c in ',"\n') else s
 
@@ -339,6 +407,57 @@ def build_parser() -> argparse.ArgumentParser:
     add_read_options(sp)
     add_transform_options(sp)
     sp.set_defaults(func=cmd_positions)
+
+    sp = sub.add_parser(
+        "view",
+        help="the browser viewer (the course's sample apps)",
+        description="Serve the viewer on HOST:PORT and print its URL. With no files it shows the "
+        "built-in character and motions. Only the files named here, the files in --dir and "
+        "uploads are ever read.",
+    )
+    sp.add_argument("files", nargs="*", metavar="FILE")
+    sp.add_argument("--dir", help="also list the motion files of this folder in the page")
+    sp.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    sp.add_argument("--port", type=int, default=8080)
+    sp.add_argument(
+        "--test-mode",
+        action="store_true",
+        help="no environment map and no shadows (for software WebGL)",
+    )
+    sp.set_defaults(func=cmd_view)
+
+    sp = sub.add_parser(
+        "render",
+        help="render a motion offscreen to PNG, GIF, MP4 or HTML",
+        description="Offscreen rendering with no display (OpenGL through EGL): the skinned "
+        "character when the file has one (or --on CHARACTER), else the skeleton; a floor and "
+        "a ground shadow; an auto-framed camera. HTML is a self-contained offline player.",
+    )
+    sp.add_argument("input", metavar="IN")
+    sp.add_argument(
+        "-o", "--output", required=True, metavar="OUT", help=".png, .gif, .mp4 or .html"
+    )
+    sp.add_argument("--size", default="640x480", help="WIDTHxHEIGHT (default 640x480)")
+    sp.add_argument(
+        "--fps", type=float, help="frame rate of the output (default: the motion's, <= 60)"
+    )
+    sp.add_argument("--frames", help="frame indices: 0,10,20 or ranges a:b[:step]")
+    sp.add_argument("--sheet", type=int, default=0, help="PNG: a contact sheet of N frames")
+    sp.add_argument("--skeleton", action="store_true", help="draw the skeleton too")
+    sp.add_argument("--no-skin", action="store_true", help="draw the skeleton only")
+    sp.add_argument(
+        "--on",
+        metavar="CHARACTER",
+        help="play the motion on this skinned character (by joint names)",
+    )
+    sp.add_argument(
+        "--azimuth", type=float, default=30.0, help="camera azimuth in degrees (0: from +Z)"
+    )
+    sp.add_argument("--elevation", type=float, default=15.0, help="camera elevation in degrees")
+    sp.add_argument("--quiet", action="store_true", help="no progress output")
+    add_read_options(sp)
+    add_transform_options(sp)
+    sp.set_defaults(func=cmd_render)
     return p
 
 

@@ -1,0 +1,56 @@
+"""The browser viewer: the course's sample program served from Python with viser.
+
+``animkit view [FILES...]`` (or :func:`serve`) starts it. See :mod:`animkit.viewer.framework`
+for the app framework and :mod:`animkit.viewer.apps` for the apps.
+"""
+
+from __future__ import annotations
+
+import os
+
+__all__ = ["BUILTIN_FILES", "serve", "start"]
+
+BUILTIN_FILES = [
+    "builtin:walk",
+    "builtin:run",
+    "builtin:idle",
+    "builtin:wave",
+    "builtin:jump",
+    "builtin:character",
+    "builtin:rigid",
+]
+
+
+def start(files=(), *, folder=None, host="127.0.0.1", port=8080, test_mode=False):
+    """Start a viewer and return it (call ``stop()`` when done).
+
+    ``files`` are loaded into the scene and listed in the page; with none (and no ``folder``)
+    the built-in character's walk is shown and the other built-in motions are listed.
+    """
+    from .framework import Viewer
+    from .library import Library
+
+    names = list(files)
+    if not names and folder is None:
+        names, initial = BUILTIN_FILES, ["builtin:walk"]
+    else:
+        initial = names
+    viewer = Viewer(Library(names, folder), host=host, port=port, test_mode=test_mode)
+    for key in initial:
+        viewer.open_file(key if key.startswith("builtin:") else os.path.basename(key))
+    return viewer
+
+
+def serve(files=(), **kw) -> None:
+    """Start a viewer and block until interrupted."""
+    import time
+
+    viewer = start(files, **kw)
+    print(f"animkit viewer: {viewer.url}  (Ctrl+C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.stop()

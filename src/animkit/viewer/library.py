@@ -1,0 +1,163 @@
+"""What the viewer shows: entries loaded from files, uploads or the built-in data.
+
+An :class:`Entry` is a named thing to draw: a skeleton with one or more motions and, for
+skinned files and the built-in character, a :class:`~animkit.skinning.Character`. Loading goes
+through :func:`animkit.load`; only paths the user named (command line, ``--dir``) or uploaded
+are ever read.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import AnimkitError
+from ..motion import KeyframeMotion, Motion
+from ..skinning import Character
+
+__all__ = ["MAX_UPLOAD_BYTES", "READABLE", "Entry", "Library", "load_entry"]
+
+READABLE = (".bvh", ".amc", ".asf", ".gltf", ".glb")
+MAX_UPLOAD_BYTES = 64 * 1024 * 1024
+
+
+def _sampled(m: Motion | KeyframeMotion) -> Motion:
+    if isinstance(m, KeyframeMotion):
+        step = m.key_interval()
+        fps = 30.0 if step is None else min(1.0 / step, 120.0)
+        return m.to_motion(fps)
+    return m
+
+
+@dataclass
+class Entry:
+    """A loaded item.
+
+    Attributes:
+        name: label in the page.
+        motions: the motions to play (keyframe motions sampled), at least one.
+        character: the skinned character, or ``None`` for a bare skeleton.
+        warnings: problems found while loading (shown in the page).
+        height: body height in file units (for display scaling).
+    """
+
+    name: str
+    motions: list[Motion]
+    character: Character | None = None
+    warnings: list[str] = field(default_factory=list)
+    height: float = 1.0
+    current: int = 0
+
+    @property
+    def motion(self) -> Motion:
+        return self.motions[self.current]
+
+    @property
+    def skeleton(self):
+        return self.motion.skeleton
+
+    @property
+    def display_scale(self) -> float:
+        """Scale to show the body about 1.7 m tall (files use cm, dm, inches...)."""
+        return 1.7 / self.height if self.height > 0 else 1.0
+
+
+def _height(motion: Motion, character: Character | None) -> float:
+    if character is not None and character.meshes:
+        v = np.concatenate(character.skin())
+        return float(np.ptp(v[:, 1])) or float(np.ptp(v, axis=0).max())
+    from ..info import estimate_body_size
+
+    return estimate_body_size(motion).height
+
+
+def load_entry(path: str, name: str | None = None) -> Entry:
+    """Load a file or ``builtin:...`` into an :class:`Entry` (raises AnimkitError)."""
+    from .. import load
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        obj = load(path)
+    notes = [str(w.message) for w in caught]
+    label = name or (path if path.startswith("builtin:") else os.path.basename(path))
+    if isinstance(obj, Character):
+        motions = [_sampled(m) for m in obj.motions]
+        if not motions:
+            from ..motion import Motion as M
+
+            rest = obj.rest_posture
+            tr = None if rest.translations is None else rest.translations[None]
+            sc = None if rest.scales is None else rest.scales[None]
+            motions = [
+                M(
+                    obj.skeleton,
+                    rest.rotations[None],
+                    rest.root_position[None],
+                    1 / 30,
+                    translations=tr,
+                    scales=sc,
+                    name="rest",
+                )
+            ]
+        return Entry(label, motions, obj, notes, _height(motions[0], obj))
+    if isinstance(obj, (Motion, KeyframeMotion)):
+        m = _sampled(obj)
+        character = _builtin_body_for(m)
+        return Entry(label, [m], character, notes, _height(m, character))
+    raise AnimkitError(f"{path}: nothing to show in a {type(obj).__name__}")
+
+
+def _builtin_body_for(motion: Motion) -> Character | None:
+    """The built-in skinned body when a motion uses the built-in skeleton (by names)."""
+    from ..data import humanoid_skeleton, load_character
+
+    if motion.skeleton.names == humanoid_skeleton().names:
+        return load_character()
+    return None
+
+
+class Library:
+    """The entries the viewer can show, and the files it is allowed to read."""
+
+    def __init__(self, files: list[str], folder: str | None = None) -> None:
+        self.allowed: dict[str, str] = {}  # label -> absolute path (or builtin:)
+        for f in files:
+            key = f if f.startswith("builtin:") else os.path.basename(f)
+            self.allowed[key] = f if f.startswith("builtin:") else os.path.abspath(f)
+        self.folder = os.path.abspath(folder) if folder else None
+        if self.folder:
+            for fn in sorted(os.listdir(self.folder)):
+                full = os.path.join(self.folder, fn)
+                if os.path.isfile(full) and fn.lower().endswith(READABLE):
+                    self.allowed.setdefault(fn, full)
+        self.entries: list[Entry] = []
+        self._upload_dir = tempfile.mkdtemp(prefix="animkit-uploads-")
+
+    def choices(self) -> list[str]:
+        return list(self.allowed)
+
+    def open(self, key: str) -> Entry:
+        """Load one of the allowed files by its label."""
+        if key not in self.allowed:
+            raise AnimkitError(f"{key!r} is not one of the files this viewer may read")
+        return load_entry(self.allowed[key], key)
+
+    def open_upload(self, filename: str, content: bytes) -> Entry:
+        """Load an uploaded file (size-limited; written to a private folder first)."""
+        if len(content) > MAX_UPLOAD_BYTES:
+            raise AnimkitError(
+                f"{filename}: {len(content) / 1e6:.1f} MB is over the upload limit of "
+                f"{MAX_UPLOAD_BYTES / 1e6:.0f} MB"
+            )
+        base = os.path.basename(filename.replace("\\", "/")) or "upload"
+        safe = "".join(c if c.isalnum() or c in "._-" else "_" for c in base)[:100]
+        if not safe.lower().endswith(READABLE):
+            raise AnimkitError(f"{base}: can only open {', '.join(READABLE)} files")
+        path = os.path.join(self._upload_dir, safe)
+        with open(path, "wb") as fh:
+            fh.write(content)
+        return load_entry(path, f"{safe} (uploaded)")

@@ -64,7 +64,8 @@ def main(argv=None) -> int:
     r = Renderer(w, h)
     mesh = sm.mesh
     print(
-        f"{mesh.num_vertices} vertices, {len(mesh.faces)} triangles, {w}x{h}, one core (llvmpipe, 1 thread)"
+        f"{mesh.num_vertices} vertices, {len(mesh.faces)} triangles, {w}x{h}, "
+        "one core (llvmpipe, 1 thread)"
     )
     # warm-up
     v, n = linear_blend_skinning(
@@ -93,9 +94,8 @@ def main(argv=None) -> int:
         import matplotlib  # noqa: F401
 
         t0 = time.perf_counter()
-        for k in range(3):
-            vv = v[0] @ np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
-            matplotlib_frame(vv, mesh.faces, (w, h))
+        for _ in range(3):
+            matplotlib_frame(v[0], mesh.faces, (w, h))
         tm = (time.perf_counter() - t0) / 3
         print(f"{'matplotlib fallback':28s} {tm * 1e3:12.2f} {1 / tm:12.1f}")
     except ImportError:

@@ -72,7 +72,8 @@ def main(argv=None) -> int:
         times = np.array(times[10:])
         sk = motion.skeleton
         print(
-            f"{len(sk)} joints, {char.meshes[0].mesh.num_vertices} skinned vertices, {len(times)} frames"
+            f"{len(sk)} joints, {char.meshes[0].mesh.num_vertices} skinned vertices, "
+            f"{len(times)} frames"
         )
         print(
             f"server-side per frame: median {np.median(times) * 1e3:.2f} ms, "

@@ -12,7 +12,7 @@ from PIL import Image
 import animkit
 from animkit.cli import main
 from animkit.data import load_character
-from animkit.render import RenderError, Renderer, render_motion
+from animkit.render import Renderer, RenderError, render_motion
 
 
 def has_egl() -> bool:
@@ -32,7 +32,7 @@ def orange_pixels(img: np.ndarray) -> int:
 
 
 def blue_pixels(img: np.ndarray) -> int:
-    r, g, b = (img[..., k].astype(int) for k in range(3))
+    r, b = img[..., 0].astype(int), img[..., 2].astype(int)
     return int(((b - r > 60) & (b > 120)).sum())
 
 

@@ -98,6 +98,7 @@ def character_pixels(page) -> int:
 def show_character(viewer):
     for client in viewer.server.get_clients().values():
         client.camera.position = (2.4, 1.5, 3.8)
+        time.sleep(0.3)
         client.camera.look_at = (0.0, 0.9, 0.0)
 
 

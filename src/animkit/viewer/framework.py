@@ -92,12 +92,16 @@ class CharacterView:
         skeleton: bool = True,
         mesh: bool = True,
         opacity: float | None = None,
+        recentre: bool = True,
     ):
         self.viewer = viewer
         self.root = root
         self.entry = entry
         self.scale = entry.display_scale
         self.offset = np.asarray(offset, dtype=float)
+        if recentre:  # start at the slot: cancel where the file places the root horizontally
+            start = entry.motion.root_positions[0] * self.scale
+            self.offset = self.offset - np.array([start[0], 0.0, start[2]])
         scene = viewer.server.scene
         sk = entry.skeleton
         self.child_idx = np.nonzero(sk.parents >= 0)[0]
@@ -306,8 +310,8 @@ class Viewer:
         """A new tab: a camera that sees the scene (the same for every tab)."""
         client.camera.up_direction = (0.0, 1.0, 0.0)
         focus = self._last_focus if self._last_focus is not None else np.array([0.0, 0.9, 0.0])
-        client.camera.look_at = tuple(np.array([0.0, 0.9, 0.0]) + focus * [1, 0, 1])
         client.camera.position = tuple(np.array([2.6, 1.6, 4.2]) + focus * [1, 0, 1])
+        client.camera.look_at = tuple(np.array([0.0, 0.9, 0.0]) + focus * [1, 0, 1])
 
     def _setup_gui(self) -> None:
         gui = self.server.gui
@@ -572,8 +576,9 @@ class Viewer:
             if np.linalg.norm(delta) > 1e-6:
                 for client in self.server.get_clients().values():
                     cam = client.camera
-                    cam.look_at = np.asarray(cam.look_at) + delta
-                    cam.position = np.asarray(cam.position) + delta
+                    look_at = np.asarray(cam.look_at) + delta
+                    cam.position = np.asarray(cam.position) + delta  # position first, as viser wants
+                    cam.look_at = look_at
         self._last_focus = np.array(focus, dtype=float)
 
     def _loop(self) -> None:

@@ -24,11 +24,17 @@ class ForwardKinematicsApp(App):
         scene = self.server.scene
         self.items = []
         entries = self.viewer.shown_entries()
-        self.axes_size = gui.add_slider("Axes length (m)", 0.02, 0.3, 0.01, 0.1)
-        self.ghost = gui.add_checkbox("Show mesh (faded)", False)
+        state = self.__dict__.setdefault("state", {"axes": 0.1, "ghost": False})
+        self.axes_size = gui.add_slider("Axes length (m)", 0.02, 0.3, 0.01, state["axes"])
+        self.ghost = gui.add_checkbox("Show mesh (faded)", state["ghost"])
         self.handles += [self.axes_size, self.ghost]
-        self.axes_size.on_update(lambda _: self.entries_changed())
-        self.ghost.on_update(lambda _: self.entries_changed())
+
+        def changed(_event) -> None:
+            state.update(axes=self.axes_size.value, ghost=self.ghost.value)
+            self.viewer.later(self.viewer._refresh_app)
+
+        self.axes_size.on_update(changed)
+        self.ghost.on_update(changed)
         for i, entry in enumerate(entries):
             x = (i - (len(entries) - 1) / 2) * 1.3
             view = CharacterView(

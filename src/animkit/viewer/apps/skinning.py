@@ -48,19 +48,39 @@ class SkinningApp(App):
     def activate(self) -> None:
         gui = self.server.gui
         scene = self.server.scene
-        self.subjects = self._subjects()
+        candidates = self._subjects()
+        labels = [e.name for e in candidates]
+        chosen = getattr(self.viewer, "_skinning_choice", labels[0])
+        if chosen not in labels:
+            chosen = labels[0]
+        self.pick = gui.add_dropdown("Character", labels, initial_value=chosen)
+        self.pick.on_update(lambda _: self._choose(self.pick.value))
+        self.handles.append(self.pick)
+        self.subjects = [candidates[labels.index(chosen)]]
         first = self.subjects[0]
         names = list(first.skeleton.names)
         default = next(
             (n for n in ("left_forearm", "LeftForeArm", "left_upper_arm") if n in names),
             names[min(1, len(names) - 1)],
         )
-        self.bone = gui.add_dropdown("Bone (weights)", names, initial_value=default)
-        self.twist = gui.add_slider("Extra twist of the bone (deg)", -180, 180, 5, 0)
-        self.show_w = gui.add_checkbox("Show weights", True)
+        state = self.__dict__.setdefault("state", {})
+        bone = state.get("bone", default)
+        self.bone = gui.add_dropdown(
+            "Bone (weights)", names, initial_value=bone if bone in names else default
+        )
+        self.twist = gui.add_slider(
+            "Extra twist of the bone (deg)", -180, 180, 5, state.get("twist", 0)
+        )
+        self.show_w = gui.add_checkbox("Show weights", state.get("show", True))
         self.handles += [self.bone, self.twist, self.show_w]
-        for h in (self.bone, self.show_w):
-            h.on_update(lambda _: self.entries_changed())
+
+        def changed(_event) -> None:
+            state.update(bone=self.bone.value, twist=self.twist.value, show=self.show_w.value)
+            self.viewer.later(self.viewer._refresh_app)
+
+        self.bone.on_update(changed)
+        self.show_w.on_update(changed)
+        self.twist.on_update(lambda _: state.update(twist=self.twist.value))
         self.items = []
         for i, entry in enumerate(self.subjects):
             s = entry.display_scale
@@ -95,11 +115,12 @@ class SkinningApp(App):
                         w += np.where(
                             sm.joints[sm.bone_indices[:, kk]] == j, sm.bone_weights[:, kk], 0.0
                         )
+                    self.weighted = np.nonzero(w > 0.02)[0]  # only where the bone acts
                     pts = scene.add_point_cloud(
                         f"/app/skin{i}_weights",
-                        (sm.mesh.vertices * s + offset).astype(np.float32),
-                        _heat(w),
-                        point_size=0.012,
+                        (sm.mesh.vertices[self.weighted] * s + offset).astype(np.float32),
+                        _heat(w[self.weighted]),
+                        point_size=0.008,
                         point_shape="circle",
                     )
                     self.handles.append(pts)
@@ -127,7 +148,11 @@ class SkinningApp(App):
                 v = fn(bones, sm.bone_indices, sm.bone_weights, sm.mesh.vertices) * s + offset
                 h.vertices = v.astype(np.float32)
                 if pts is not None and sm is char.meshes[0]:
-                    pts.points = v.astype(np.float32)
+                    pts.points = v[self.weighted].astype(np.float32)
+
+    def _choose(self, label: str) -> None:
+        self.viewer._skinning_choice = label
+        self.viewer.later(self.viewer._refresh_app)
 
     def duration(self):
         subs = getattr(self, "subjects", None) or self._subjects()

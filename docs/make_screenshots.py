@@ -1,0 +1,96 @@
+"""Make the screenshots in docs/screenshots/ (``make screenshots``).
+
+Starts the viewer on the built-in character (plus shared test data when it is there), opens it
+in headless Chromium with software WebGL, and saves one picture per app; then renders an
+offscreen contact sheet with ``animkit render``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+OUT = HERE / "screenshots"
+SHARED = HERE.parent.parent / "shared" / "data"
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-dev-shm-usage",
+]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def main() -> int:
+    from playwright.sync_api import sync_playwright
+
+    from animkit.data import load_character
+    from animkit.render import render_motion
+    from animkit.viewer import start
+
+    OUT.mkdir(exist_ok=True)
+    files = ["builtin:walk", "builtin:wave"]
+    cmu = SHARED / "bvh/cmu_cgspeed_fairmotion/01_01.bvh"
+    fox = SHARED / "gltf/khronos_via_bevy/Fox.glb"
+    files += [str(p) for p in (cmu, fox) if p.exists()]
+    viewer = start(files, port=free_port(), test_mode=True)
+    chromium = shutil.which("chromium") or "/usr/bin/chromium"
+    shots = [
+        ("playback", "Motion playback", (3.2, 1.8, 5.0), (0.0, 0.9, 0.0), 1.2),
+        ("forward_kinematics", "Forward kinematics", (2.8, 1.7, 4.0), (0.0, 0.9, 0.0), 0.8),
+        ("skinning", "Skinning", (0.0, 1.4, 5.5), (0.0, 0.95, 0.0), 1.0),
+    ]
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium, headless=True, args=ARGS)
+            page = browser.new_page(viewport={"width": 1280, "height": 760})
+            page.goto(viewer.url)
+            page.wait_for_selector("canvas", timeout=60_000)
+            time.sleep(3)
+            # hide the "software WebGL" notice: it is about this headless browser, not the app
+            page.add_style_tag(content="[class*='mantine-Notification']{display:none !important}")
+            for stem, app, eye, target, t in shots:
+                with viewer.lock:
+                    viewer.switch_app(app)
+                    viewer.follow = False
+                    viewer.timeline.playing = False
+                    viewer.timeline.time = t
+                    if app == "Skinning":
+                        viewer.app.twist.value = 120
+                    viewer._update_now()
+                time.sleep(2)
+                for client in viewer.server.get_clients().values():
+                    client.camera.position = eye
+                    time.sleep(0.5)
+                    client.camera.look_at = target
+                time.sleep(6)  # software WebGL: let a few frames settle
+                path = OUT / f"viewer_{stem}.png"
+                page.screenshot(path=str(path))
+                print(f"wrote {path}")
+            browser.close()
+    finally:
+        viewer.stop()
+    char = load_character()
+    sheet = OUT / "render_walk_sheet.png"
+    render_motion(char.motion("walk"), str(sheet), character=char, size=(320, 240), sheet=6)
+    print(f"wrote {sheet}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

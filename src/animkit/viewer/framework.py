@@ -577,7 +577,9 @@ class Viewer:
                 for client in self.server.get_clients().values():
                     cam = client.camera
                     look_at = np.asarray(cam.look_at) + delta
-                    cam.position = np.asarray(cam.position) + delta  # position first, as viser wants
+                    cam.position = (
+                        np.asarray(cam.position) + delta
+                    )  # position first, as viser wants
                     cam.look_at = look_at
         self._last_focus = np.array(focus, dtype=float)
 

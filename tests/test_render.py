@@ -142,6 +142,18 @@ def test_html_player_is_self_contained(tmp_path):
     assert np.allclose(data["positions"], m.joint_positions()[data["frames"]], atol=1e-4)
 
 
+@needs_gl
+def test_given_camera(tmp_path):
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    base = ["render", "builtin:idle", "--frames", "0", "--size", "160x120"]
+    assert main([*base, "-o", str(a), "--eye", "0,1.5,4", "--target", "0,1,0"]) == 0
+    assert main([*base, "-o", str(b), "--eye", "4,1.5,0", "--target", "0,1,0"]) == 0
+    ia, ib = (np.asarray(Image.open(p).convert("RGB")).astype(int) for p in (a, b))
+    assert orange_pixels(ia) > 100 and orange_pixels(ib) > 100
+    assert np.abs(ia - ib).sum() > 0
+    assert main([*base, "-o", str(a), "--eye", "0,1,4"]) == 2
+
+
 def test_render_errors(tmp_path, capsys):
     assert main(["render", "builtin:walk", "-o", str(tmp_path / "x.bmp")]) == 2
     assert "must be .png" in capsys.readouterr().err

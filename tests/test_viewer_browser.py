@@ -89,7 +89,7 @@ def character_pixels(page) -> int:
 
     from PIL import Image
 
-    png = page.locator("canvas").first.screenshot()
+    png = page.locator("canvas[data-engine]").first.screenshot()
     img = np.asarray(Image.open(BytesIO(png)).convert("RGB")).astype(int)
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
     return int(((r > 70) & (r - b > 45) & (r > g + 15) & (g > b)).sum())
@@ -174,3 +174,23 @@ def test_two_tabs_at_once(browser, viewer):
     assert wait_for(lambda: readout(a)[0] != ta and readout(b)[0] != tb)
     a.close()
     b.close()
+
+
+def test_keyboard_shortcuts(browser, viewer):
+    """The reference program's keys: s pauses, n steps while paused, m switches app."""
+    page = open_page(browser, viewer)
+    if readout(page)[2] == "paused":
+        page.get_by_role("button", name="Play / Pause").click()
+        assert wait_for(lambda: readout(page)[2] == "playing")
+    page.mouse.click(300, 400)  # focus the page (the scene)
+    page.keyboard.press("s")
+    assert wait_for(lambda: readout(page)[2] == "paused")
+    frame = readout(page)[1]
+    page.keyboard.press("n")
+    assert wait_for(lambda: readout(page)[1] == frame + 1)
+    before = viewer.app.name
+    page.keyboard.press("m")
+    assert wait_for(lambda: viewer.app.name != before)
+    page.keyboard.press("s")
+    assert wait_for(lambda: readout(page)[2] == "playing")
+    page.close()

@@ -268,6 +268,29 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_vec(spec: str, what: str) -> np.ndarray:
+    try:
+        v = np.array([float(x) for x in spec.split(",")])
+    except ValueError:
+        raise _UsageError(f"{what} must be three numbers x,y,z, got {spec!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise _UsageError(f"{what} must be three numbers x,y,z, got {spec!r}")
+    return v
+
+
+def _parse_camera(eye: str | None, target: str | None):
+    if eye is None and target is None:
+        return None
+    if eye is None or target is None:
+        raise _UsageError("--eye and --target go together")
+    from .render import Camera
+
+    e, t = _parse_vec(eye, "--eye"), _parse_vec(target, "--target")
+    if np.linalg.norm(e - t) < 1e-9:
+        raise _UsageError("--eye and --target must differ")
+    return Camera(e, t)
+
+
 def _parse_size(spec: str) -> tuple[int, int]:
     try:
         w, h = (int(x) for x in spec.lower().split("x"))
@@ -318,6 +341,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         sheet=args.sheet,
         azimuth=args.azimuth,
         elevation=args.elevation,
+        camera=_parse_camera(args.eye, args.target),
         progress=not args.quiet,
     )
     print(f"wrote {out}")
@@ -454,6 +478,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--azimuth", type=float, default=30.0, help="camera azimuth in degrees (0: from +Z)"
     )
     sp.add_argument("--elevation", type=float, default=15.0, help="camera elevation in degrees")
+    sp.add_argument("--eye", help="a fixed camera position x,y,z (file units; with --target)")
+    sp.add_argument("--target", help="the point the fixed camera looks at, x,y,z")
     sp.add_argument("--quiet", action="store_true", help="no progress output")
     add_read_options(sp)
     add_transform_options(sp)

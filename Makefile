@@ -17,7 +17,13 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/animkit view
 
-test: $(STAMP)
+GLTF_VALIDATOR := build/npm/node_modules/gltf-validator
+
+$(GLTF_VALIDATOR):
+	@# the Khronos glTF validator checks the files we write (skipped without npm)
+	-command -v npm >/dev/null 2>&1 && npm install --silent --no-audit --no-fund --prefix build/npm gltf-validator@2.0.0-dev.3.10
+
+test: $(STAMP) $(GLTF_VALIDATOR)
 	$(PY) -m ruff check src tests benchmarks docs
 	$(PY) -m pytest -q
 

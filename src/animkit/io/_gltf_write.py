@@ -185,6 +185,7 @@ def build_gltf(
         w = np.zeros((mesh.num_vertices, 4 * sets))
         idx[:, :k] = sm.bone_indices
         w[:, :k] = sm.bone_weights
+        idx[w == 0] = 0  # the spec wants unused influences to name joint 0
         jtype = 5121 if len(sm.joints) <= 256 else 5123
         if len(sm.joints) > 65536:
             raise AnimkitError("glTF joints are 16-bit: a skin can have at most 65536 joints")

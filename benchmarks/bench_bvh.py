@@ -18,10 +18,9 @@ files of the shared set.
 
 from __future__ import annotations
 
-import os
+from _timing import best, one_core
 
-for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ[_v] = "1"
+one_core()
 
 import argparse  # noqa: E402
 import importlib.util  # noqa: E402
@@ -29,7 +28,6 @@ import io  # noqa: E402
 import re  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
-import time  # noqa: E402
 import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -41,15 +39,6 @@ from animkit.io.bvh import channels_to_arrays  # noqa: E402
 from animkit.kinematics import joint_positions_arrays  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-
-
-def best(fn, repeat: int) -> float:
-    t = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        t = min(t, time.perf_counter() - t0)
-    return t
 
 
 def have(mod: str) -> bool:

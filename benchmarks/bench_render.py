@@ -12,8 +12,9 @@ from __future__ import annotations
 import os
 
 os.environ["LP_NUM_THREADS"] = "1"
-for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ[_v] = "1"
+from _timing import one_core
+
+one_core()
 
 import argparse  # noqa: E402
 import sys  # noqa: E402

@@ -9,14 +9,12 @@ batch, next to the naive gather-and-einsum formulation in the same run. One core
 
 from __future__ import annotations
 
-import os
+from _timing import best, one_core
 
-for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ[_v] = "1"
+one_core()
 
 import argparse  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -27,15 +25,6 @@ from animkit.skinning import (  # noqa: E402
     lbs_batch_planar,
     linear_blend_skinning,
 )
-
-
-def best(fn, repeat: int) -> float:
-    t = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        t = min(t, time.perf_counter() - t0)
-    return t
 
 
 def naive(bones, idx, w, verts, normals):

@@ -7,7 +7,6 @@ offscreen contact sheet with ``animkit render``.
 
 from __future__ import annotations
 
-import shutil
 import socket
 import sys
 import time
@@ -16,18 +15,6 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "screenshots"
 SHARED = HERE.parent.parent / "shared" / "data"
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--disable-dev-shm-usage",
-]
 
 
 def free_port() -> int:
@@ -42,6 +29,7 @@ def main() -> int:
     from animkit.data import load_character
     from animkit.render import render_motion
     from animkit.viewer import start
+    from animkit.viewer.browser import launch_chromium
 
     OUT.mkdir(exist_ok=True)
     files = ["builtin:walk", "builtin:wave"]
@@ -49,7 +37,6 @@ def main() -> int:
     fox = SHARED / "gltf/khronos_via_bevy/Fox.glb"
     files += [str(p) for p in (cmu, fox) if p.exists()]
     viewer = start(files, port=free_port(), test_mode=True)
-    chromium = shutil.which("chromium") or "/usr/bin/chromium"
     shots = [
         ("playback", "Motion playback", (3.2, 1.8, 5.0), (0.0, 0.9, 0.0), 1.2),
         ("forward_kinematics", "Forward kinematics", (2.8, 1.7, 4.0), (0.0, 0.9, 0.0), 0.8),
@@ -57,7 +44,7 @@ def main() -> int:
     ]
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=chromium, headless=True, args=ARGS)
+            browser = launch_chromium(p)
             page = browser.new_page(viewport={"width": 1280, "height": 760})
             page.goto(viewer.url)
             page.wait_for_selector("canvas", timeout=60_000)

@@ -7,31 +7,18 @@ serving, that two tabs work at once, and that a screenshot is written.
 
 from __future__ import annotations
 
-import os
 import re
-import shutil
 import socket
 import time
 
 import numpy as np
 import pytest
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+from animkit.viewer.browser import chromium_path, launch_chromium
+
 pytestmark = pytest.mark.skipif(
-    not os.path.exists(CHROMIUM), reason="needs Debian's chromium (.ci/run installs it)"
+    chromium_path() is None, reason="needs Debian's chromium (.ci/run installs it)"
 )
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--disable-dev-shm-usage",
-]
 READOUT = re.compile(r"t = ([\d.]+) s \| frame (\d+) / (\d+) \| speed [\d.]+ \| (playing|paused)")
 
 
@@ -55,7 +42,7 @@ def browser():
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+        b = launch_chromium(p)
         yield b
         b.close()
 

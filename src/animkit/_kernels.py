@@ -191,6 +191,9 @@ def euler_channels_to_quat(values, rot_idx, rot_axis):
 def fk_positions(rot, root_pos, trans, use_trans, offsets, parents, out):
     """World joint positions.
 
+    (The three FK kernels repeat their translation lookup on purpose: moving it into an
+    inlined helper that returns a tuple made this kernel three times slower.)
+
     rot: (F, J, 4) unit local rotations; root_pos: (F, 3) translation of joint 0; trans:
     (F, J, 3) local translations used for joints > 0 when ``use_trans`` (else ``offsets``
     (J, 3)); parents: (J,) parent-before-child; out: (F, J, 3).

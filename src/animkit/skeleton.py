@@ -483,8 +483,9 @@ class Skeleton:
 
     # ---------------------------------------------------------------- derived skeletons
 
-    def _rebuild(self, **changes) -> Skeleton:
-        kw = dict(
+    def _constructor_kwargs(self) -> dict:
+        """The keyword arguments that rebuild this skeleton through the constructor."""
+        return dict(
             names=self._names,
             parents=self._parents,
             offsets=self._offsets,
@@ -493,17 +494,21 @@ class Skeleton:
             axes=[j.axis for j in self._joints],
             limits=[j.limits for j in self._joints],
             rotation_orders=[j.rotation_order for j in self._joints],
-            end_sites=[
-                (n, int(p), o)
-                for n, p, o in zip(
-                    self._end_site_names,
-                    self._end_site_parents,
-                    self._end_site_offsets,
-                    strict=True,
-                )
-            ],
+            end_sites=self._end_sites(),
             name=self._name,
         )
+
+    def _end_sites(self, transform=None) -> list[tuple[str, int, NDArray]]:
+        """(name, segment, offset) of every end site, offsets mapped by ``transform``."""
+        return [
+            (n, int(p), o if transform is None else transform(o))
+            for n, p, o in zip(
+                self._end_site_names, self._end_site_parents, self._end_site_offsets, strict=True
+            )
+        ]
+
+    def _rebuild(self, **changes) -> Skeleton:
+        kw = self._constructor_kwargs()
         kw.update(changes)
         return Skeleton(**kw)
 
@@ -512,18 +517,7 @@ class Skeleton:
         f = float(factor)
         if not np.isfinite(f) or f <= 0:
             raise SkeletonError(f"scale must be a positive finite number, got {factor!r}")
-        return self._rebuild(
-            offsets=self._offsets * f,
-            end_sites=[
-                (n, int(p), o * f)
-                for n, p, o in zip(
-                    self._end_site_names,
-                    self._end_site_parents,
-                    self._end_site_offsets,
-                    strict=True,
-                )
-            ],
-        )
+        return self._rebuild(offsets=self._offsets * f, end_sites=self._end_sites(lambda o: o * f))
 
     def transformed(self, matrix: ArrayLike) -> Skeleton:
         """The skeleton expressed in another basis: every offset is multiplied by the rotation
@@ -532,15 +526,7 @@ class Skeleton:
         return self._rebuild(
             offsets=self._offsets @ m.T,
             axes=[None if j.axis is None else m @ j.axis for j in self._joints],
-            end_sites=[
-                (n, int(p), m @ o)
-                for n, p, o in zip(
-                    self._end_site_names,
-                    self._end_site_parents,
-                    self._end_site_offsets,
-                    strict=True,
-                )
-            ],
+            end_sites=self._end_sites(lambda o: m @ o),
         )
 
     def with_channels(self, channels: Sequence[Sequence[str]]) -> Skeleton:
@@ -575,24 +561,7 @@ class Skeleton:
 
     def __reduce__(self):
         """Pickle by rebuilding through the constructor (arrays come back read-only)."""
-        kw = dict(
-            channels=[j.channels for j in self._joints],
-            dof=[j.dof for j in self._joints],
-            axes=[j.axis for j in self._joints],
-            limits=[j.limits for j in self._joints],
-            rotation_orders=[j.rotation_order for j in self._joints],
-            end_sites=[
-                (n, int(p), o)
-                for n, p, o in zip(
-                    self._end_site_names,
-                    self._end_site_parents,
-                    self._end_site_offsets,
-                    strict=True,
-                )
-            ],
-            name=self._name,
-        )
-        return (_rebuild_skeleton, (self._names, self._parents, self._offsets, kw))
+        return (_rebuild_skeleton, (self._constructor_kwargs(),))
 
     def __repr__(self) -> str:
         nm = f" {self._name!r}" if self._name else ""
@@ -614,8 +583,8 @@ class Skeleton:
         return "\n".join(lines)
 
 
-def _rebuild_skeleton(names, parents, offsets, kw) -> Skeleton:
-    return Skeleton(names, parents, offsets, **kw)
+def _rebuild_skeleton(kw: dict) -> Skeleton:
+    return Skeleton(**kw)
 
 
 _SIDE_WORDS = [

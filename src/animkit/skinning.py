@@ -321,6 +321,27 @@ def _flat(bones: NDArray) -> tuple[NDArray, tuple[int, ...]]:
     return np.ascontiguousarray(bones.reshape(-1, *bones.shape[-3:]), dtype=np.float64), lead
 
 
+def _influences(bone_indices, bone_weights, vertices) -> tuple[NDArray, NDArray, NDArray]:
+    """Contiguous int64 indices and float64 weights and vertices for the kernels."""
+    return (
+        np.ascontiguousarray(bone_indices, dtype=np.int64),
+        np.ascontiguousarray(bone_weights, dtype=np.float64),
+        np.ascontiguousarray(vertices, dtype=np.float64),
+    )
+
+
+def _run_kernel(kernel, bones, lead, idx, w, v, normals):
+    """Call a skinning kernel on flattened frames and shape its outputs ``(..., V, 3)``."""
+    has_n = normals is not None
+    n = np.ascontiguousarray(normals, dtype=np.float64) if has_n else np.zeros((1, 3))
+    out_v = np.empty((bones.shape[0], len(v), 3))
+    out_n = np.empty((bones.shape[0], len(v), 3)) if has_n else np.empty((1, 1, 3))
+    kernel(bones, idx, w, v, n, out_v, out_n, has_n)
+    if not has_n:
+        return out_v.reshape(*lead, len(v), 3)
+    return out_v.reshape(*lead, len(v), 3), out_n.reshape(*lead, len(v), 3)
+
+
 def linear_blend_skinning(
     bones: ArrayLike,
     bone_indices: ArrayLike,
@@ -344,21 +365,13 @@ def linear_blend_skinning(
     """
     b = np.asarray(bones, dtype=np.float64)[..., :3, :]
     flat, lead = _flat(b)
-    idx = np.ascontiguousarray(bone_indices, dtype=np.int64)
-    w = np.ascontiguousarray(bone_weights, dtype=np.float64)
-    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    idx, w, v = _influences(bone_indices, bone_weights, vertices)
     if flat.shape[0] >= _BATCH_FRAMES:
         out = lbs_batch(flat, idx, w, v, normals, dtype=dtype)
         if normals is None:
             return out.reshape(*lead, len(v), 3)
         return out[0].reshape(*lead, len(v), 3), out[1].reshape(*lead, len(v), 3)
-    n = np.ascontiguousarray(normals, dtype=np.float64) if normals is not None else np.zeros((1, 3))
-    out_v = np.empty((flat.shape[0], len(v), 3))
-    out_n = np.empty((flat.shape[0], len(v), 3)) if normals is not None else np.empty((1, 1, 3))
-    _kernels.lbs(flat, idx, w, v, n, out_v, out_n, normals is not None)
-    if normals is None:
-        return out_v.reshape(*lead, len(v), 3)
-    return out_v.reshape(*lead, len(v), 3), out_n.reshape(*lead, len(v), 3)
+    return _run_kernel(_kernels.lbs, flat, lead, idx, w, v, normals)
 
 
 def lbs_batch(
@@ -410,9 +423,7 @@ def lbs_batch_planar(
     dt = np.dtype(dtype)
     f, nb = bones.shape[:2]
     nv = len(vertices)
-    idx = np.ascontiguousarray(bone_indices, dtype=np.int64)
-    w = np.ascontiguousarray(bone_weights, dtype=np.float64)
-    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    idx, w, v = _influences(bone_indices, bone_weights, vertices)
     do_n = normals is not None
     n = np.ascontiguousarray(normals, dtype=np.float64) if do_n else np.zeros((1, 3))
     at = np.zeros((4 * nb, nv), dtype=dt)
@@ -466,16 +477,8 @@ def dual_quaternion_skinning(
     dq = dual_quaternions(np.asarray(bones, dtype=np.float64)[..., :3, :])
     lead = dq.shape[:-2]
     flat = np.ascontiguousarray(dq.reshape(-1, *dq.shape[-2:]))
-    idx = np.ascontiguousarray(bone_indices, dtype=np.int64)
-    w = np.ascontiguousarray(bone_weights, dtype=np.float64)
-    v = np.ascontiguousarray(vertices, dtype=np.float64)
-    n = np.ascontiguousarray(normals, dtype=np.float64) if normals is not None else np.zeros((1, 3))
-    out_v = np.empty((flat.shape[0], len(v), 3))
-    out_n = np.empty((flat.shape[0], len(v), 3)) if normals is not None else np.empty((1, 1, 3))
-    _kernels.dqs(flat, idx, w, v, n, out_v, out_n, normals is not None)
-    if normals is None:
-        return out_v.reshape(*lead, len(v), 3)
-    return out_v.reshape(*lead, len(v), 3), out_n.reshape(*lead, len(v), 3)
+    idx, w, v = _influences(bone_indices, bone_weights, vertices)
+    return _run_kernel(_kernels.dqs, flat, lead, idx, w, v, normals)
 
 
 # ------------------------------------------------------------------------------ character

@@ -37,6 +37,7 @@ from ..errors import AnimkitWarning, ParseError
 from ..motion import Motion
 from ..rotations import euler_to_quat, quat_conjugate, quat_identity, quat_mul
 from ..skeleton import Skeleton
+from ._files import read_bytes, stem
 
 __all__ = ["AsfSkeleton", "parse_amc", "parse_asf", "read_amc", "read_asf", "read_asf_motion"]
 
@@ -339,7 +340,7 @@ def parse_asf(data: bytes | str, path: str | PathLike[str] | None = None) -> Asf
         limits=limits,
         rotation_orders=["ZYX"] * n,
         end_sites=end_sites,
-        name=os.path.splitext(os.path.basename(spath))[0] if spath else "",
+        name=stem(spath),
     )
     axis_q.setflags(write=False)
     return AsfSkeleton(skeleton, tuple(dof), axis_q, tuple(orders), degrees, length_unit, spath)
@@ -348,15 +349,7 @@ def parse_asf(data: bytes | str, path: str | PathLike[str] | None = None) -> Asf
 def read_asf(path: str | PathLike[str]) -> AsfSkeleton:
     """Read an ASF file."""
     spath = os.fspath(path)
-    return parse_asf(_read_bytes(spath), spath)
-
-
-def _read_bytes(path: str) -> bytes:
-    try:
-        with open(path, "rb") as fh:
-            return fh.read()
-    except OSError as exc:
-        raise ParseError(f"cannot read file: {exc.strerror or exc}", path) from None
+    return parse_asf(read_bytes(spath), spath)
 
 
 _NAME_RE = re.compile(rb"^[ \t]*([A-Za-z_][^\s]*)", re.M)
@@ -535,17 +528,17 @@ def _amc_to_motion(values, asf: AsfSkeleton, degrees: bool, fps: float, path, na
         rot[:, j] = quat_mul(quat_mul(c, m), quat_conjugate(c))
     # joints without dof keep C I C^-1 = identity
     if name is None:
-        name = os.path.splitext(os.path.basename(path))[0] if path else ""
+        name = stem(path)
     return Motion(sk, rot, root, 1.0 / float(fps), name=name)
 
 
 def _find_asf(amc_path: str) -> str:
     folder = os.path.dirname(os.path.abspath(amc_path))
-    stem = os.path.splitext(os.path.basename(amc_path))[0]
+    base = stem(amc_path)
     candidates = []
-    if "_" in stem:
-        candidates.append(os.path.join(folder, stem.split("_")[0] + ".asf"))
-    candidates.append(os.path.join(folder, stem + ".asf"))
+    if "_" in base:
+        candidates.append(os.path.join(folder, base.split("_")[0] + ".asf"))
+    candidates.append(os.path.join(folder, base + ".asf"))
     for c in candidates:
         if os.path.exists(c):
             return c
@@ -584,7 +577,7 @@ def read_amc(
         asf = read_asf(asf if asf is not None else _find_asf(spath))
     if not np.isfinite(fps) or fps <= 0:
         raise ParseError(f"fps must be positive, got {fps}", spath)
-    motion = parse_amc(_read_bytes(spath), asf, spath, fps=fps, name=name)
+    motion = parse_amc(read_bytes(spath), asf, spath, fps=fps, name=name)
     return motion.converted(scale=scale, up=up)
 
 

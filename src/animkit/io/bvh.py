@@ -43,6 +43,7 @@ from ..motion import Motion
 from ..rotations import quat_to_euler
 from ..skeleton import CHANNEL_NAMES, Skeleton
 from ._atomic import atomic_write_text
+from ._files import read_bytes, stem
 
 __all__ = ["BvhSource", "format_bvh", "parse_bvh", "read_bvh", "write_bvh"]
 
@@ -412,9 +413,7 @@ def parse_bvh(
         end_sites=[
             (es_name, j, es_off) for j, nd in enumerate(nodes) for es_name, es_off in nd.end_sites
         ],
-        name=name
-        if name is not None
-        else (os.path.splitext(os.path.basename(spath))[0] if spath else ""),
+        name=name if name is not None else stem(spath),
     )
     values.setflags(write=False)
     rot, root, trans = channels_to_arrays(skeleton, values, position_mode)
@@ -606,12 +605,7 @@ def read_bvh(
         name: the motion's name (default: the file stem).
     """
     spath = os.fspath(path)
-    try:
-        with open(spath, "rb") as fh:
-            data = fh.read()
-    except OSError as exc:
-        raise ParseError(f"cannot read file: {exc.strerror or exc}", spath) from None
-    motion = parse_bvh(data, spath, position_mode=position_mode, name=name)
+    motion = parse_bvh(read_bytes(spath), spath, position_mode=position_mode, name=name)
     return motion.converted(scale=scale, up=up)
 
 

@@ -43,6 +43,7 @@ from ..motion import KeyframeMotion, Motion, Posture, Track
 from ..rotations import matrix_to_quat, quat_normalize
 from ..skeleton import Skeleton
 from ..skinning import Character, Mesh, SkinnedMesh, SkinningError
+from ._files import read_bytes, stem
 
 __all__ = ["parse_glb_bytes", "read_gltf", "write_gltf"]
 
@@ -205,11 +206,7 @@ class _Reader:
 
 
 def _load_document(path: str) -> tuple[dict, list[bytes]]:
-    try:
-        with open(path, "rb") as fh:
-            data = fh.read()
-    except OSError as exc:
-        raise ParseError(f"cannot read file: {exc.strerror or exc}", path) from None
+    data = read_bytes(path)
     if data[:4] == b"glTF":
         return parse_glb_bytes(data, path)
     try:
@@ -526,7 +523,7 @@ def _build(r: _Reader, name: str | None) -> Character:
     par = np.array([index[parent[n]] if n in parent else -1 for n in order], dtype=np.int64)
     # joint 0 must be a root; DFS from the scene roots guarantees it
     skeleton = Skeleton(
-        names, par, t, rotation_orders=["XYZ"] * len(order), name=name or _stem(r.path)
+        names, par, t, rotation_orders=["XYZ"] * len(order), name=name or stem(r.path)
     )
     has_scale = not np.allclose(s, 1.0, atol=0.0, rtol=0.0)
     rest = Posture(skeleton, q, t[0], scales=s if has_scale else None)
@@ -595,10 +592,6 @@ def _build(r: _Reader, name: str | None) -> Character:
         motions=[m for m in motions if m is not None],
         name=skeleton.name,
     )
-
-
-def _stem(path: str | None) -> str:
-    return os.path.splitext(os.path.basename(path))[0] if path else ""
 
 
 def _primitive(

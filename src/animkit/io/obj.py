@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import ParseError
 from ..skinning import Mesh
+from ._files import read_bytes, stem
 
 __all__ = ["parse_obj", "read_obj"]
 
@@ -130,14 +131,14 @@ def parse_obj(
         raise ParseError("no vertices", spath, len(lines), "v")
     pos = np.asarray(v, dtype=np.float64)
     if not corners:  # a point cloud
-        return Mesh.make(name or _stem(spath), pos, np.zeros((0, 3)))
+        return Mesh.make(name or stem(spath, "mesh"), pos, np.zeros((0, 3)))
     c = np.asarray(corners, dtype=np.int64)
     has_uv = np.all(c[:, 1] >= 0)
     has_n = np.all(c[:, 2] >= 0)
     tri = np.asarray(tris, dtype=np.int64)
     if not (has_uv and vt) and not (has_n and vn):
         # positions only: keep the file's vertices and their order
-        return Mesh.make(name or _stem(spath), pos, c[tri, 0])
+        return Mesh.make(name or stem(spath, "mesh"), pos, c[tri, 0])
     verts = pos[c[:, 0]]
     uvs = np.asarray(vt)[c[:, 1]] if has_uv and vt else None
     normals = None
@@ -145,19 +146,10 @@ def parse_obj(
         nn = np.asarray(vn)[c[:, 2]]
         ln_ = np.linalg.norm(nn, axis=-1, keepdims=True)
         normals = nn / np.where(ln_ > 0, ln_, 1.0)
-    return Mesh.make(name or _stem(spath), verts, tri, normals, uvs)
-
-
-def _stem(path: str | None) -> str:
-    return os.path.splitext(os.path.basename(path))[0] if path else "mesh"
+    return Mesh.make(name or stem(spath, "mesh"), verts, tri, normals, uvs)
 
 
 def read_obj(path: str | PathLike[str], *, name: str | None = None) -> Mesh:
     """Read an OBJ file."""
     spath = os.fspath(path)
-    try:
-        with open(spath, "rb") as fh:
-            data = fh.read()
-    except OSError as exc:
-        raise ParseError(f"cannot read file: {exc.strerror or exc}", spath) from None
-    return parse_obj(data, spath, name)
+    return parse_obj(read_bytes(spath), spath, name)

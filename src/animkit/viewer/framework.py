@@ -606,6 +606,9 @@ class Viewer:
             time.sleep(max(period - (time.perf_counter() - now), 0.001))
 
     def stop(self) -> None:
+        import shutil
+
         self._stop.set()
         self._thread.join(timeout=2)
         self.server.stop()
+        shutil.rmtree(self.library.upload_dir, ignore_errors=True)

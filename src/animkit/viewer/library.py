@@ -135,7 +135,7 @@ class Library:
                 if os.path.isfile(full) and fn.lower().endswith(READABLE):
                     self.allowed.setdefault(fn, full)
         self.entries: list[Entry] = []
-        self._upload_dir = tempfile.mkdtemp(prefix="animkit-uploads-")
+        self.upload_dir = tempfile.mkdtemp(prefix="animkit-uploads-")
 
     def choices(self) -> list[str]:
         return list(self.allowed)
@@ -157,7 +157,7 @@ class Library:
         safe = "".join(c if c.isalnum() or c in "._-" else "_" for c in base)[:100]
         if not safe.lower().endswith(READABLE):
             raise AnimkitError(f"{base}: can only open {', '.join(READABLE)} files")
-        path = os.path.join(self._upload_dir, safe)
+        path = os.path.join(self.upload_dir, safe)
         with open(path, "wb") as fh:
             fh.write(content)
         return load_entry(path, f"{safe} (uploaded)")

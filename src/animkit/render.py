@@ -540,8 +540,14 @@ def render_motion(
             else floor_y
         )
     tile = 10 ** np.round(np.log10(max(height, 1e-6) / 1.7)) if height > 0 else 1.0
+    # frame the joints, the end sites (head top, fingertips) and, a little wider, the skin
+    framed = np.concatenate([pos[idx], motion.end_site_positions()[idx]], axis=1)
     cams = camera or auto_camera(
-        pos[idx] if ext != ".png" or sheet == 0 else pos, azimuth, elevation, aspect=w / h
+        framed,
+        azimuth,
+        elevation,
+        aspect=w / h,
+        margin=1.3 if character is not None and skin else 1.15,
     )
     renderer = Renderer(w, h)
     images = []

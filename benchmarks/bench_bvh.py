@@ -2,11 +2,13 @@
 
     python benchmarks/bench_bvh.py [--data ../shared/data] [--repeat 5] [--no-peers]
 
-Prints two tables:
+Prints three tables:
 
 * parse: MB/s of ``animkit.load`` (file -> Motion with quaternions) against the fastest numpy
   text-to-float parse of the same numbers (``np.loadtxt`` on bytes or text, ``np.fromstring``),
   and against fairmotion, bvhtoolbox and bvh-python when they are installed;
+* write: MB/s of ``animkit.io.bvh.format_bvh`` (motion -> BVH text) against Python's ``%g``
+  formatting of the same channel values and ``np.savetxt``;
 * forward kinematics: million joint-frames per second from channel values to world joint
   positions (Euler conversion included), against a plain numpy loop over joints (vectorised
   over frames) and the peers.
@@ -184,6 +186,27 @@ def parse_row(f: Path, peers: dict, args) -> list[str]:
     return row
 
 
+def write_row(f: Path, args) -> list[str]:
+    from animkit.io.bvh import format_bvh, motion_to_channels
+
+    m = animkit.load(f)
+    _, values = motion_to_channels(m)
+    text = format_bvh(m)
+    mb = len(text) / 1e6
+    row_fmt = " ".join(["%.10g"] * values.shape[1]) + "\n"
+    t_ours = best(lambda: format_bvh(m), args.repeat)
+    t_py = best(lambda: "".join(row_fmt % tuple(r) for r in values.tolist()), args.repeat)
+    t_sav = best(lambda: np.savetxt(io.StringIO(), values, fmt="%.10g"), args.repeat)
+    return [
+        f.stem[:14],
+        f"{mb:.1f}",
+        f"{mb / t_ours:.0f}",
+        f"{mb / t_py:.0f}",
+        f"{mb / t_sav:.0f}",
+        f"{t_py / t_ours:.1f}x",
+    ]
+
+
 def fk_row(f: Path, args) -> list[str]:
     m = animkit.load(f)
     values = np.array(m.source.channel_values)
@@ -262,6 +285,13 @@ def main(argv=None) -> int:
     for f in files:
         print("  ".join(f"{c:>14}" for c in parse_row(f, peers, args)))
     print("  (peer cells: MB/s and animkit's time as a fraction of the peer's)")
+    print()
+    print(f"BVH write: motion -> text (MB/s of the output, best of {args.repeat})")
+    cols = ["file", "MB", "animkit", "%g rows", "np.savetxt", "speedup"]
+    print("  ".join(f"{c:>14}" for c in cols))
+    for f in files:
+        print("  ".join(f"{c:>14}" for c in write_row(f, args)))
+    print("  (animkit includes the quaternion -> Euler conversion; the others only format)")
     print()
     print(
         "Forward kinematics: channel values -> world joint positions "

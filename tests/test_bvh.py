@@ -407,3 +407,32 @@ def test_written_text_is_standard(tmp_path):
     assert text.startswith("HIERARCHY\nROOT Hips\n{\n\tOFFSET 0.0 10.0 0.0\n")
     assert "\nMOTION\nFrames: 2\nFrame Time: 0.5\n" in text
     assert "End Site" in text
+
+
+@pytest.mark.parametrize("precision", [3, 6, 10])
+def test_channel_value_formatting_keeps_significant_digits(precision):
+    rng = np.random.default_rng(7)
+    scales = np.array([1e-7, 1e-3, 0.5, 1.0, 9.99, 180.0, 7e4, 1e8])
+    values = rng.normal(size=(200, len(scales))) * scales
+    values[0] = [-0.0, 0.0, -1e-30, 0.5e-12, -0.4999, 1.0, 123.5, -99999999.0]
+    values[:, 3] = 0.0  # an all-zero column
+    text = bvhio._format_rows(values, precision)
+    rows = text.splitlines()
+    assert len(rows) == len(values) and text.endswith("\n")
+    tokens = [t for r in rows for t in r.split(" ")]
+    assert "-0" not in tokens and all(t and not t.endswith(".") for t in tokens)
+    back = np.array([r.split(" ") for r in rows], dtype=float)
+    peak = np.abs(values).max(axis=0)
+    exponent = np.floor(np.log10(np.where(peak > 0, peak, 1.0)))
+    step = 10.0 ** -np.clip(precision - 1 - exponent, 0, 12)
+    assert np.all(np.abs(back - values) <= 0.5 * step * (1 + 1e-9))
+    # magnitudes the compiled formatter does not take go through %g, same precision
+    huge = np.array([[1e300, -2.5e12, 3.0]])
+    assert np.allclose(
+        np.array(bvhio._format_rows(huge, precision).split(), float),
+        huge,
+        rtol=10.0 ** (1 - precision),
+        atol=0,
+    )
+    with pytest.raises(ValueError, match="precision"):
+        bvhio._format_rows(values, 0)

@@ -515,3 +515,50 @@ def skin_matrix_t(idx, w, verts, normals, at, ant, do_normals):
                 ant[3 * b, v] += wk * normals[v, 0]
                 ant[3 * b + 1, v] += wk * normals[v, 1]
                 ant[3 * b + 2, v] += wk * normals[v, 2]
+
+
+# ------------------------------------------------------------------------------ text output
+
+
+@njit(cache=True, nogil=True)
+def format_fixed(values, decimals, out):
+    """Write ``values (F, C)`` as text rows into ``out`` (uint8, at least F * C * 32 bytes):
+    column ``c`` rounded to ``decimals[c]`` places (0..12), trailing zeros (and a bare point)
+    removed, values separated by a space, rows by a newline. Returns the number of bytes
+    written. Magnitudes must be below 1e9 (the caller formats larger ones itself)."""
+    nf, nc = values.shape
+    scales = np.empty(nc)
+    for c in range(nc):
+        scales[c] = 10.0 ** decimals[c]
+    pos = 0
+    digits = np.empty(32, dtype=np.uint8)
+    for f in range(nf):
+        for c in range(nc):
+            v = values[f, c]
+            dec = decimals[c]
+            q = np.int64(np.round(abs(v) * scales[c]))
+            if q != 0 and v < 0:
+                out[pos] = 45  # '-'
+                pos += 1
+            # integer digits of q, least significant first
+            n = 0
+            while q > 0 or n <= dec:
+                digits[n] = 48 + q % 10
+                q //= 10
+                n += 1
+            # drop trailing zeros of the fraction
+            first = 0
+            while first < dec and digits[first] == 48:
+                first += 1
+            for k in range(n - 1, dec - 1, -1):
+                out[pos] = digits[k]
+                pos += 1
+            if first < dec:
+                out[pos] = 46  # '.'
+                pos += 1
+                for k in range(dec - 1, first - 1, -1):
+                    out[pos] = digits[k]
+                    pos += 1
+            out[pos] = 32 if c < nc - 1 else 10
+            pos += 1
+    return pos

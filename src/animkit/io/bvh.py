@@ -707,6 +707,25 @@ def motion_to_channels(
     return layout, values
 
 
+def _format_rows(values: NDArray, precision: int) -> str:
+    """The MOTION rows, each column to ``precision`` significant digits of its largest
+    magnitude (fixed decimals per column, at most 12), by a compiled formatter with no Python
+    work per value. Huge magnitudes, which it does not handle, fall back to ``%g``."""
+    if not 1 <= precision <= 15:
+        raise ValueError(f"precision must be 1..15 significant digits, got {precision}")
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    peak = np.abs(values).max(axis=0, initial=0.0)
+    if peak.max(initial=0.0) < 1e9:
+        with np.errstate(divide="ignore"):
+            exponent = np.floor(np.log10(np.where(peak > 0, peak, 1.0)))
+        decimals = np.clip(precision - 1 - exponent, 0, 12).astype(np.int64)
+        buf = np.empty(values.size * 32 + 1, dtype=np.uint8)
+        n = _kernels.format_fixed(values, decimals, buf)
+        return buf[:n].tobytes().decode("ascii")
+    row = " ".join([f"%.{precision}g"] * values.shape[1]) + "\n"
+    return "".join(row % tuple(r) for r in np.where(values == 0, 0.0, values).tolist())
+
+
 def format_bvh(
     motion: Motion,
     *,
@@ -722,7 +741,8 @@ def format_bvh(
             instead of its own.
         position_mode: the rule for position channel values (default: the one the motion was
             read with, else ``"replace"``).
-        precision: significant digits of the channel values.
+        precision: significant digits of each channel column, relative to its largest
+            value (fixed decimals per column, at most 12; trailing zeros are dropped).
     """
     if rotation_order is not None:
         from ..rotations import check_order
@@ -770,9 +790,7 @@ def format_bvh(
     out.append(f"Frame Time: {_fmt(motion.frame_time)}")
     text = "\n".join(out) + "\n"
     if values.shape[1] and values.shape[0]:
-        values = np.where(values == 0, 0.0, values)  # no "-0"
-        row = " ".join([f"%.{int(precision)}g"] * values.shape[1]) + "\n"
-        text += "".join(row % tuple(r) for r in values.tolist())
+        text += _format_rows(values, int(precision))
     return text
 
 

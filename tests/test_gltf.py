@@ -424,3 +424,162 @@ def test_truncated_and_mutated_glb(shared_data, tmp_path):
                 assert exc.field is not None or exc.line is not None, str(exc)
                 outcomes["error"] += 1
     assert outcomes["error"] > 40
+
+
+# ------------------------------------------------------------------------------ materials
+
+
+def _glb_image_independently(path, image_index=0):
+    """The RGBA pixels of ``images[i]`` of a GLB, read with pygltflib and Pillow directly."""
+    import io
+
+    import pygltflib
+    from PIL import Image
+
+    g = pygltflib.GLTF2.load(str(path))
+    view = g.bufferViews[g.images[image_index].bufferView]
+    blob = g.binary_blob()
+    raw = blob[view.byteOffset or 0 : (view.byteOffset or 0) + view.byteLength]
+    return np.asarray(Image.open(io.BytesIO(raw)).convert("RGBA")), g
+
+
+@pytest.mark.parametrize("name", ["Fox", "CesiumMan"])
+def test_textured_models_have_their_texture_and_uvs(shared_data, name):
+    char = load_quiet(shared_data / MODELS[name])
+    mesh = char.meshes[0].mesh
+    pixels, g = _glb_image_independently(shared_data / MODELS[name])
+    assert mesh.material is not None
+    assert mesh.material.texture.dtype == np.uint8
+    assert np.array_equal(mesh.material.texture, pixels)
+    factor = g.materials[0].pbrMetallicRoughness.baseColorFactor
+    assert np.allclose(mesh.material.base_color, factor)
+    assert mesh.material.name == g.materials[0].name
+    # TEXCOORD_0 decoded by hand from its accessor
+    acc = g.accessors[g.meshes[0].primitives[0].attributes.TEXCOORD_0]
+    view = g.bufferViews[acc.bufferView]
+    start = (view.byteOffset or 0) + (acc.byteOffset or 0)
+    uv = np.frombuffer(g.binary_blob(), np.float32, acc.count * 2, start).reshape(-1, 2)
+    assert np.array_equal(mesh.uvs, uv.astype(np.float64))
+
+
+@pytest.mark.parametrize(
+    "name, colour",
+    [
+        ("RiggedSimple", [0.27963539958000183, 0.6399999856948853, 0.21094389259815216, 1.0]),
+        ("RiggedFigure", [0.800000011920929, 0.800000011920929, 0.800000011920929, 1.0]),
+    ],
+)
+def test_base_colour_factor(shared_data, name, colour):
+    mat = load_quiet(shared_data / MODELS[name]).meshes[0].mesh.material
+    assert mat.texture is None
+    assert np.allclose(mat.base_color, colour, atol=1e-7)
+
+
+def _png_bytes(pixels):
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.asarray(pixels, np.uint8)).save(buf, "PNG")
+    return buf.getvalue()
+
+
+def _textured_mini(tmp_path, image, tex_coord=1):
+    """The mini file with a 2x2 texture read through TEXCOORD_``tex_coord``."""
+    doc = _mini_gltf()
+    uv0 = np.full((4, 2), 0.5, np.float32)
+    uv1 = np.array([[0, 0], [1, 0], [0, 1], [1, 1]], np.float32)
+    data = uv0.tobytes() + uv1.tobytes()
+    doc["buffers"].append(
+        {
+            "byteLength": len(data),
+            "uri": "data:application/octet-stream;base64," + base64.b64encode(data).decode(),
+        }
+    )
+    nb = len(doc["buffers"]) - 1
+    nv = len(doc["bufferViews"])
+    doc["bufferViews"] += [
+        {"buffer": nb, "byteOffset": 0, "byteLength": 32},
+        {"buffer": nb, "byteOffset": 32, "byteLength": 32},
+    ]
+    na = len(doc["accessors"])
+    doc["accessors"] += [
+        {"bufferView": nv, "componentType": 5126, "count": 4, "type": "VEC2"},
+        {"bufferView": nv + 1, "componentType": 5126, "count": 4, "type": "VEC2"},
+    ]
+    prim = doc["meshes"][0]["primitives"][0]
+    prim["attributes"].update(TEXCOORD_0=na, TEXCOORD_1=na + 1)
+    prim["material"] = 0
+    doc["materials"] = [
+        {
+            "name": "checker",
+            "pbrMetallicRoughness": {
+                "baseColorFactor": [0.5, 0.25, 1.0, 0.75],
+                "baseColorTexture": {"index": 0, "texCoord": tex_coord},
+            },
+        }
+    ]
+    doc["textures"] = [{"source": 0}]
+    doc["images"] = [image]
+    return doc, uv0, uv1
+
+
+PIXELS = np.array(
+    [[[255, 0, 0, 255], [0, 255, 0, 255]], [[0, 0, 255, 255], [255, 255, 255, 128]]], np.uint8
+)
+
+
+@pytest.mark.parametrize("how", ["file", "data-uri"])
+def test_texture_from_uri_and_texcoord_set(tmp_path, how):
+    png = _png_bytes(PIXELS)
+    if how == "file":
+        (tmp_path / "tex.png").write_bytes(png)
+        image = {"uri": "tex.png"}
+    else:
+        image = {"uri": "data:image/png;base64," + base64.b64encode(png).decode()}
+    doc, uv0, uv1 = _textured_mini(tmp_path, image)
+    mesh = read_gltf(_write(tmp_path, doc)).meshes[0].mesh
+    assert mesh.material.name == "checker"
+    assert np.allclose(mesh.material.base_color, [0.5, 0.25, 1.0, 0.75])
+    # row 0 of the texture is the image's top row: red, green; glTF UV (0, 0) is top-left
+    assert np.array_equal(mesh.material.texture, PIXELS)
+    assert np.array_equal(mesh.uvs, uv1)  # the set the texture names, not TEXCOORD_0
+    doc, uv0, _ = _textured_mini(tmp_path, image, tex_coord=0)
+    assert np.array_equal(read_gltf(_write(tmp_path, doc)).meshes[0].mesh.uvs, uv0)
+
+
+def test_undecodable_texture_warns_and_keeps_the_colour(tmp_path):
+    doc, _, _ = _textured_mini(
+        tmp_path, {"uri": "data:image/png;base64," + base64.b64encode(b"not a png").decode()}
+    )
+    with pytest.warns(AnimkitWarning, match=r"images\[0\] cannot be decoded"):
+        mesh = read_gltf(_write(tmp_path, doc)).meshes[0].mesh
+    assert mesh.material.texture is None
+    assert np.allclose(mesh.material.base_color, [0.5, 0.25, 1.0, 0.75])
+
+
+def test_bad_material_names_the_field(tmp_path):
+    doc, _, _ = _textured_mini(tmp_path, {"uri": "missing.png"})
+    with pytest.warns(AnimkitWarning, match=r"images\[0\]\.uri.*missing.png"):
+        assert read_gltf(_write(tmp_path, doc)).meshes[0].mesh.material.texture is None
+    doc, _, _ = _textured_mini(tmp_path, {})
+    with pytest.raises(ParseError, match=r"images\[0\]"):
+        read_gltf(_write(tmp_path, doc))
+    doc, _, _ = _textured_mini(tmp_path, {"uri": "x.png"})
+    doc["materials"][0]["pbrMetallicRoughness"]["baseColorFactor"] = [1, 1]
+    with pytest.raises(ParseError, match="baseColorFactor"):
+        read_gltf(_write(tmp_path, doc))
+
+
+@pytest.mark.parametrize("ext", [".glb", ".gltf"])
+def test_writer_keeps_materials(tmp_path, shared_data, ext):
+    src = load_quiet(shared_data / MODELS["CesiumMan"])
+    out = tmp_path / f"c{ext}"
+    animkit.save(src, out)
+    back = load_quiet(out).meshes[0].mesh
+    mesh = src.meshes[0].mesh
+    assert np.array_equal(back.material.texture, mesh.material.texture)
+    assert np.allclose(back.material.base_color, mesh.material.base_color)
+    assert np.allclose(back.uvs, mesh.uvs)
+    assert back.material.name == mesh.material.name

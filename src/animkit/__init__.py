@@ -24,6 +24,7 @@ from .io import load, save
 from .kinematics import SegmentFrames, forward_kinematics
 from .motion import KeyframeMotion, Motion, Posture, Track
 from .skeleton import EndSite, Joint, Segment, Skeleton
+from .skinning import Material
 
 __version__ = "0.1.0"
 
@@ -33,6 +34,7 @@ __all__ = [
     "EndSite",
     "Joint",
     "KeyframeMotion",
+    "Material",
     "Motion",
     "MotionError",
     "ParseError",

@@ -36,6 +36,7 @@ from .skeleton import Skeleton
 
 __all__ = [
     "Character",
+    "Material",
     "Mesh",
     "SkinnedMesh",
     "SkinningError",
@@ -86,6 +87,53 @@ def vertex_normals(vertices: ArrayLike, faces: ArrayLike) -> NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)
+class Material:
+    """A mesh's surface colour (glTF's metallic-roughness ``baseColor`` only).
+
+    Attributes:
+        name: the material's name (``""`` when the file gives none).
+        base_color: ``(4,)`` float RGBA in 0..1, linear (glTF ``baseColorFactor``; multiplies
+            the texture).
+        texture: ``(H, W, 4)`` uint8 RGBA base colour texture (sRGB-encoded, as stored in the
+            image; row 0 is the top of the image) or ``None``. Sample it at a vertex's
+            ``Mesh.uvs`` ``(u, v)`` as pixel ``(v * H, u * W)``: glTF's UV origin is the
+            top-left corner.
+    """
+
+    name: str
+    base_color: NDArray[np.float64]
+    texture: NDArray[np.uint8] | None = None
+
+    @staticmethod
+    def make(
+        name: str = "",
+        base_color: ArrayLike = (1.0, 1.0, 1.0, 1.0),
+        texture: ArrayLike | None = None,
+    ) -> Material:
+        """A validated, read-only material (``texture`` may be ``(H, W, 3)`` RGB: alpha 255 is
+        added)."""
+        c = np.array(base_color, dtype=np.float64).reshape(-1)
+        if c.shape != (4,) or not np.all(np.isfinite(c)):
+            raise SkinningError(f"material {name!r}: base_color must be 4 finite numbers (RGBA)")
+        c = np.clip(c, 0.0, 1.0)
+        c.setflags(write=False)
+        tex = None
+        if texture is not None:
+            tex = np.asarray(texture)
+            if tex.ndim != 3 or tex.shape[2] not in (3, 4) or tex.shape[0] < 1 or tex.shape[1] < 1:
+                raise SkinningError(
+                    f"material {name!r}: texture must be (H, W, 4) RGBA, got {tex.shape}"
+                )
+            if tex.dtype != np.uint8:
+                raise SkinningError(f"material {name!r}: texture must be uint8, got {tex.dtype}")
+            if tex.shape[2] == 3:
+                tex = np.concatenate([tex, np.full((*tex.shape[:2], 1), 255, np.uint8)], axis=2)
+            tex = np.array(tex, copy=True)
+            tex.setflags(write=False)
+        return Material(str(name), c, tex)
+
+
+@dataclass(frozen=True, eq=False)
 class Mesh:
     """Triangle geometry.
 
@@ -94,7 +142,9 @@ class Mesh:
         vertices: ``(V, 3)`` positions.
         faces: ``(T, 3)`` vertex indices of each triangle (counter-clockwise = front).
         normals: ``(V, 3)`` unit normals or ``None``.
-        uvs: ``(V, 2)`` texture coordinates or ``None``.
+        uvs: ``(V, 2)`` texture coordinates or ``None`` (glTF convention: ``(0, 0)`` is the
+            texture's top-left corner, ``v`` grows downwards).
+        material: the surface colour and texture, or ``None`` (draw in a default colour).
     """
 
     name: str
@@ -102,6 +152,7 @@ class Mesh:
     faces: NDArray[np.int64]
     normals: NDArray[np.float64] | None = None
     uvs: NDArray[np.float64] | None = None
+    material: Material | None = None
 
     @staticmethod
     def make(
@@ -110,6 +161,7 @@ class Mesh:
         faces: ArrayLike,
         normals: ArrayLike | None = None,
         uvs: ArrayLike | None = None,
+        material: Material | None = None,
     ) -> Mesh:
         """A validated, read-only mesh."""
         v = _ro(vertices, np.float64, (3,), f"mesh {name!r} vertices")
@@ -126,7 +178,9 @@ class Mesh:
         for what, arr in (("normals", n), ("uvs", t)):
             if arr is not None and len(arr) != len(v):
                 raise SkinningError(f"mesh {name!r}: {len(arr)} {what} for {len(v)} vertices")
-        return Mesh(str(name), v, f, n, t)
+        if material is not None and not isinstance(material, Material):
+            raise SkinningError(f"mesh {name!r}: material must be a Material or None")
+        return Mesh(str(name), v, f, n, t, material)
 
     @property
     def num_vertices(self) -> int:
@@ -142,6 +196,7 @@ class Mesh:
             self.faces,
             vertex_normals(self.vertices, self.faces),
             self.uvs,
+            self.material,
         )
 
     def bounds(self) -> tuple[NDArray, NDArray]:

@@ -64,6 +64,23 @@ class _Builder:
         self.accessors.append(acc)
         return len(self.accessors) - 1
 
+    def add_bytes(self, data: bytes) -> int:
+        """A buffer view holding ``data`` (an image): its index."""
+        self.blob += b"\x00" * ((-len(self.blob)) % 4)
+        self.views.append(g.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(data)))
+        self.blob += data
+        return len(self.views) - 1
+
+
+def _png(texture: NDArray) -> bytes:
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(texture, dtype=np.uint8), "RGBA").save(buf, "PNG")
+    return buf.getvalue()
+
 
 def _xyzw(q: NDArray) -> NDArray:
     return np.roll(np.asarray(q, dtype=np.float64), -1, axis=-1)
@@ -172,6 +189,30 @@ def build_gltf(
             doubleSided=False,
         )
     ]
+    images: list[g.Image] = []
+    textures: list[g.Texture] = []
+    material_index: dict[int, int] = {}
+
+    def material_of(mat) -> int:
+        """Index of ``mat`` (a Material or None) in ``materials``, added on first use."""
+        if mat is None:
+            return 0
+        if id(mat) not in material_index:
+            pbr = g.PbrMetallicRoughness(
+                baseColorFactor=[float(x) for x in mat.base_color],
+                metallicFactor=0.0,
+                roughnessFactor=0.7,
+            )
+            if mat.texture is not None:
+                images.append(
+                    g.Image(bufferView=b.add_bytes(_png(mat.texture)), mimeType="image/png")
+                )
+                textures.append(g.Texture(source=len(images) - 1))
+                pbr.baseColorTexture = g.TextureInfo(index=len(textures) - 1)
+            materials.append(g.Material(name=mat.name or None, pbrMetallicRoughness=pbr))
+            material_index[id(mat)] = len(materials) - 1
+        return material_index[id(mat)]
+
     for sm in char.meshes:
         mesh = sm.mesh
         attrs = g.Attributes(POSITION=b.add(mesh.vertices, "VEC3", target=_ARRAY, minmax=True))
@@ -205,7 +246,10 @@ def build_gltf(
         )
         meshes.append(
             g.Mesh(
-                name=mesh.name, primitives=[g.Primitive(attributes=attrs, indices=ind, material=0)]
+                name=mesh.name,
+                primitives=[
+                    g.Primitive(attributes=attrs, indices=ind, material=material_of(mesh.material))
+                ],
             )
         )
         ibm = np.transpose(sm.inverse_bind, (0, 2, 1)).reshape(-1, 16)  # column-major
@@ -252,6 +296,8 @@ def build_gltf(
         meshes=meshes,
         skins=skins,
         materials=materials if meshes else [],
+        images=images,
+        textures=textures,
         animations=animations,
         accessors=b.accessors,
         bufferViews=b.views,

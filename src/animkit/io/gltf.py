@@ -42,7 +42,7 @@ from ..errors import AnimkitWarning, ParseError
 from ..motion import KeyframeMotion, Motion, Posture, Track
 from ..rotations import matrix_to_quat, quat_normalize
 from ..skeleton import Skeleton
-from ..skinning import Character, Mesh, SkinnedMesh, SkinningError
+from ..skinning import Character, Material, Mesh, SkinnedMesh, SkinningError
 from ._files import read_bytes, stem
 
 __all__ = ["parse_glb_bytes", "read_gltf", "write_gltf"]
@@ -67,6 +67,7 @@ class _Reader:
         self.buffers = buffers
         self.path = path
         self._cache: dict[int, NDArray] = {}
+        self._materials: dict[int, tuple[Material, int]] = {}
 
     def error(self, reason: str, field: str) -> ParseError:
         return ParseError(reason, self.path, None, field)
@@ -201,6 +202,89 @@ class _Reader:
             raise self.error(f"non-finite value in element {row}", field)
         return a
 
+    # -------------------------------------------------------------------- materials
+
+    def material(self, index: Any, field: str) -> tuple[Material, int]:
+        """The :class:`Material` of ``materials[index]`` and the ``TEXCOORD_n`` set its base
+        colour texture uses (0 when it has none)."""
+        mi = self.index(index, "materials", field)
+        if mi in self._materials:
+            return self._materials[mi]
+        mat = self.items("materials")[mi]
+        where = f"materials[{mi}]"
+        pbr = mat.get("pbrMetallicRoughness") or {}
+        if not isinstance(pbr, dict):
+            raise self.error("must be an object", f"{where}.pbrMetallicRoughness")
+        factor = pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0])
+        try:
+            c = np.asarray(factor, dtype=np.float64)
+        except (TypeError, ValueError):
+            c = np.zeros(0)
+        if c.shape != (4,) or not np.all(np.isfinite(c)):
+            raise self.error(
+                f"must be 4 finite numbers, got {factor!r}",
+                f"{where}.pbrMetallicRoughness.baseColorFactor",
+            )
+        tex = None
+        coord = 0
+        info = pbr.get("baseColorTexture")
+        if info is not None:
+            tfield = f"{where}.pbrMetallicRoughness.baseColorTexture"
+            if not isinstance(info, dict):
+                raise self.error("must be an object", tfield)
+            coord = info.get("texCoord", 0)
+            if not isinstance(coord, int) or isinstance(coord, bool) or coord < 0:
+                raise self.error(f"texCoord must be a set number, got {coord!r}", tfield)
+            ti = self.index(info.get("index"), "textures", f"{tfield}.index")
+            source = self.items("textures")[ti].get("source")
+            if source is None:
+                warnings.warn(
+                    f"{self.path}: textures[{ti}] has no image source (an extension's?); "
+                    "its material is drawn in its base colour",
+                    AnimkitWarning,
+                    stacklevel=4,
+                )
+            else:
+                ii = self.index(source, "images", f"textures[{ti}].source")
+                tex = self.image(ii)
+        out = (Material.make(str(mat.get("name") or ""), c, tex), coord)
+        self._materials[mi] = out
+        return out
+
+    def image(self, ii: int) -> NDArray[np.uint8] | None:
+        """``images[ii]`` decoded with Pillow to ``(H, W, 4)`` uint8 RGBA (row 0 = top), from
+        its buffer view or URI (data URI or a file beside the model); ``None``, with a warning,
+        when the image cannot be decoded."""
+        import io
+
+        from PIL import Image
+
+        img = self.items("images")[ii]
+        where = f"images[{ii}]"
+        if "bufferView" in img:
+            data, _ = self._view_bytes(img["bufferView"], f"{where}.bufferView")
+            raw = bytes(data)
+        elif isinstance(img.get("uri"), str):
+            try:
+                raw = _uri_bytes(img["uri"], self.path, f"{where}.uri")
+            except ParseError as exc:  # a missing texture should not stop the animation
+                warnings.warn(f"{exc}; drawn in its base colour", AnimkitWarning, stacklevel=5)
+                return None
+        else:
+            raise self.error("an image needs a bufferView or a uri", where)
+        try:
+            with Image.open(io.BytesIO(raw)) as im:
+                im.load()
+                rgba = np.array(im.convert("RGBA"), dtype=np.uint8)
+        except Exception as exc:  # Pillow raises many types (SyntaxError for broken PNGs)
+            warnings.warn(
+                f"{self.path}: {where} cannot be decoded ({exc}); drawn in its base colour",
+                AnimkitWarning,
+                stacklevel=5,
+            )
+            return None
+        return rgba
+
 
 # ------------------------------------------------------------------------------ containers
 
@@ -304,7 +388,6 @@ def _external_buffers(doc: Any, path: str | None, bin_chunk: bytes | None) -> li
             "not a glTF 2.0 asset (asset.version must be 2.x)", path, None, "asset.version"
         )
     out = []
-    folder = os.path.dirname(os.path.abspath(path)) if path else os.getcwd()
     buffers = doc.get("buffers", [])
     if not isinstance(buffers, list):
         raise ParseError("'buffers' must be an array", path, None, "buffers")
@@ -320,32 +403,8 @@ def _external_buffers(doc: Any, path: str | None, bin_chunk: bytes | None) -> li
                     "buffer without uri (only the GLB binary chunk may be)", path, None, field
                 )
             data = bin_chunk
-        elif isinstance(uri, str) and uri.startswith("data:"):
-            try:
-                header, payload = uri.split(",", 1)
-                data = (
-                    base64.b64decode(payload, validate=True)
-                    if header.endswith(";base64")
-                    else payload.encode()
-                )
-            except (ValueError, base64.binascii.Error):
-                raise ParseError("bad data URI", path, None, f"{field}.uri") from None
         elif isinstance(uri, str):
-            from urllib.parse import unquote
-
-            rel = unquote(uri)
-            full = os.path.normpath(os.path.join(folder, rel))
-            if os.path.isabs(rel) or not (full == folder or full.startswith(folder + os.sep)):
-                raise ParseError(
-                    f"buffer file {uri!r} is outside the model's folder", path, None, f"{field}.uri"
-                )
-            try:
-                with open(full, "rb") as fh:
-                    data = fh.read()
-            except OSError as exc:
-                raise ParseError(
-                    f"cannot read buffer {uri!r}: {exc.strerror or exc}", path, None, f"{field}.uri"
-                ) from None
+            data = _uri_bytes(uri, path, f"{field}.uri")
         else:
             raise ParseError("buffer uri must be a string", path, None, f"{field}.uri")
         if not isinstance(length, int) or length < 0 or length > len(data):
@@ -357,6 +416,32 @@ def _external_buffers(doc: Any, path: str | None, bin_chunk: bytes | None) -> li
             )
         out.append(data[:length])
     return out
+
+
+def _uri_bytes(uri: str, path: str | None, field: str) -> bytes:
+    """The bytes a glTF ``uri`` names: a data URI, or a file inside the model's folder."""
+    if uri.startswith("data:"):
+        try:
+            header, payload = uri.split(",", 1)
+            if header.endswith(";base64"):
+                return base64.b64decode(payload, validate=True)
+            from urllib.parse import unquote_to_bytes
+
+            return unquote_to_bytes(payload)
+        except (ValueError, base64.binascii.Error):
+            raise ParseError("bad data URI", path, None, field) from None
+    from urllib.parse import unquote
+
+    folder = os.path.dirname(os.path.abspath(path)) if path else os.getcwd()
+    rel = unquote(uri)
+    full = os.path.normpath(os.path.join(folder, rel))
+    if os.path.isabs(rel) or not (full == folder or full.startswith(folder + os.sep)):
+        raise ParseError(f"file {uri!r} is outside the model's folder", path, None, field)
+    try:
+        with open(full, "rb") as fh:
+            return fh.read()
+    except OSError as exc:
+        raise ParseError(f"cannot read {uri!r}: {exc.strerror or exc}", path, None, field) from None
 
 
 # ------------------------------------------------------------------------------ reading
@@ -612,7 +697,19 @@ def _primitive(
         return a
 
     normals = per_vertex("NORMAL", 3)
-    uvs = per_vertex("TEXCOORD_0", 2)
+    material = None
+    coord = 0
+    if prim.get("material") is not None:
+        material, coord = r.material(prim["material"], f"{where}.material")
+    uvs = per_vertex(f"TEXCOORD_{coord}", 2)
+    if material is not None and material.texture is not None and uvs is None:
+        warnings.warn(
+            f"{r.path}: {where} has a textured material but no TEXCOORD_{coord}; "
+            "drawn in its base colour",
+            AnimkitWarning,
+            stacklevel=4,
+        )
+        material = Material.make(material.name, material.base_color, None)
     mode = prim.get("mode", 4)
     if "indices" in prim:
         ind = r.accessor(prim["indices"], f"{where}.indices")
@@ -672,7 +769,7 @@ def _primitive(
             )
         sets.append((j.astype(np.int64), w))
         k += 1
-    mesh = Mesh.make(label, pos, faces, normals, uvs)
+    mesh = Mesh.make(label, pos, faces, normals, uvs, material)
     return mesh, sets
 
 

@@ -370,9 +370,9 @@ def test_load_options_scale_up(shared_data):
     conv = animkit.load(f, scale=0.1, up="z")
     from animkit.info import estimate_body_size
 
-    assert estimate_body_size(raw).up_axis == "Z"
+    assert estimate_body_size(raw).up_axis == "z"
     size = estimate_body_size(conv)
-    assert size.up_axis == "Y" and 1.0 < size.height < 2.3
+    assert size.up_axis == "y" and 1.0 < size.height < 2.3 and size.unit == "m"
 
 
 # ----------------------------------------------------------------------------- writing

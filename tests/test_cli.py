@@ -169,3 +169,157 @@ def test_gltf_info_and_conversions(shared_data, tmp_path, capsys):
     assert run("positions", fox, "-o", tmp_path / "f.json", "--motion", "2", "--frames", "0") == 0
     assert run("convert", fox, tmp_path / "x.bvh", "--motion", "Dance") == 2
     assert "--motion" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ info: up axis and units
+
+
+def _dance_bvh(path, *, frames=12):
+    """A Rokoko/Mixamo-preset-like 60-joint Y-up centimetre skeleton (root OFFSET 0 94 0)
+    dancing with the spine bent forward and both arms reaching to the front (+Z)."""
+    lines = ["HIERARCHY"]
+    order = []  # (name, channels)
+
+    def joint(name, offset, children, depth, root=False):
+        pad = "  " * depth
+        lines.append(f"{pad}{'ROOT' if root else 'JOINT'} {name}")
+        lines.append(pad + "{")
+        lines.append(f"{pad}  OFFSET {offset[0]} {offset[1]} {offset[2]}")
+        if root:
+            lines.append(
+                f"{pad}  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
+            )
+        else:
+            lines.append(f"{pad}  CHANNELS 3 Zrotation Xrotation Yrotation")
+        order.append(name)
+        if children:
+            for c in children:
+                joint(*c, depth + 1)
+        else:
+            lines.append(f"{pad}  End Site")
+            lines.append(pad + "  {")
+            lines.append(f"{pad}    OFFSET 0 3 0")
+            lines.append(pad + "  }")
+        lines.append(pad + "}")
+
+    def chain(names, step):
+        node = None
+        for n in reversed(names):
+            node = (n, step, [node] if node else [])
+        return node
+
+    def arm(side, sx):
+        fingers = [
+            chain([f"{side}Hand{f}{k}" for k in range(1, 5)], (sx * 2.5, 0, 0))
+            for f in ("Thumb", "Index", "Middle", "Ring", "Pinky")
+        ]
+        for i, f in enumerate(fingers):
+            fingers[i] = (f[0], (sx * 8, 0, -4 + 2 * i), f[2])
+        hand = (f"{side}Hand", (sx * 25, 0, 0), fingers)
+        fore = (f"{side}ForeArm", (sx * 28, 0, 0), [hand])
+        return (f"{side}Arm", (sx * 15, 0, 0), [fore])
+
+    def leg(side, sx):
+        toe = (f"{side}ToeBase", (0, -6, 12), [])
+        foot = (f"{side}Foot", (0, -42, 0), [toe])
+        knee = (f"{side}Leg", (0, -42, 0), [foot])
+        return (f"{side}UpLeg", (sx * 9, -4, 0), [knee])
+
+    head = ("Neck", (0, 8, 0), [("Head", (0, 10, 0), [])])
+    spine = chain(["Spine", "Spine1", "Spine2"], (0, 12, 0))
+    top = spine[2][0][2][0]  # Spine2
+    top[2].extend([head, arm("Left", 1), arm("Right", -1)])
+    joint("Hips", (0, 94, 0), [spine, leg("Left", 1), leg("Right", -1)], 0, root=True)
+    assert len(order) == 60
+    rows = []
+    for f in range(frames):
+        vals = {n: [0.0, 0.0, 0.0] for n in order}  # z, x, y
+        vals["Spine"] = [0.0, 25.0 + 5 * np.sin(f), 0.0]  # bent forward
+        vals["Spine1"] = [0.0, 15.0, 0.0]
+        vals["LeftArm"] = [10.0, 0.0, -90.0]  # reaching forward and up
+        vals["RightArm"] = [-10.0, 0.0, 90.0]
+        vals["LeftLeg"] = [0.0, 20.0, 0.0]
+        vals["RightLeg"] = [0.0, 20.0, 0.0]
+        row = [0.0, 94.0, 2.0 * f] + [v for n in order for v in vals[n]]
+        rows.append(" ".join(f"{v:.4f}" for v in row))
+    text = "\n".join(lines) + f"\nMOTION\nFrames: {frames}\nFrame Time: 0.0333333\n"
+    path.write_text(text + "\n".join(rows) + "\n")
+    return path
+
+
+def test_info_dance_is_y_up_centimetres(tmp_path, capsys):
+    """Regression: a Y-up cm 60-joint dance was called "Z-up, inches" and told to --up z."""
+    f = _dance_bvh(tmp_path / "dance.bvh")
+    assert run("info", f) == 0
+    out = capsys.readouterr().out
+    assert "up axis:    Y\n" in out
+    assert "units:      centimetres" in out
+    assert "--up" not in out
+    assert run("info", "--json", f) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["up"] == "y" and doc["units"] == "cm"
+    # the oracle: the head's height above the toes in the file's own numbers
+    m = animkit.load(f)
+    p = m.joint_positions()
+    names = list(m.skeleton.names)
+    assert np.all(p[:, names.index("Head"), 1] - p[:, names.index("LeftToeBase"), 1] > 100)
+
+
+def test_info_mixamo_is_not_called_upside_down(shared_data, capsys):
+    """Regression: test_freebvh (Y-up, cm) was reported as -Y with advice to convert."""
+    assert run("info", shared_data / "bvh/mixamo_via_bvh-python/test_freebvh.bvh") == 0
+    out = capsys.readouterr().out
+    assert "up axis:    Y\n" in out and "--up" not in out and "centimetres" in out
+
+
+# up axis and units as MANIFEST.md states them (units: None where it says "arbitrary")
+MANIFEST_UP_UNITS = {
+    "bvh/bvh-toolbox/walk01.bvh": ("y", "cm"),
+    "bvh/cmu_cgspeed_delfem2/walk.bvh": ("y", "asf"),
+    "bvh/fairmotion_synthetic/pfnn_hierarchy.bvh": ("y", "m"),
+    "bvh/fairmotion_synthetic/sinusoidal.bvh": (None, None),
+    "bvh/makehuman/walk1.bvh": ("z", "dm"),
+    "bvh/makehuman/zombieWalk1.bvh": ("z", "dm"),
+    "bvh/mixamo_via_bvh-python/test_freebvh.bvh": ("y", "cm"),
+    "bvh/pymo/AV_8Walk_Meredith_HVHA_Rep1.bvh": ("y", "in"),
+    "bvh/lafan1_resolved/Geno_stance.bvh": ("y", "cm"),
+    "asf_amc/cmu/01_01.amc": ("y", "asf"),
+    "gltf/khronos_via_delfem2/CesiumMan.glb": ("y", "m"),
+}
+
+
+@pytest.mark.parametrize("rel", list(MANIFEST_UP_UNITS))
+def test_info_json(shared_data, rel, capsys):
+    assert run("info", "--json", shared_data / rel) == 0
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)
+    assert set(doc) == {"up", "height", "units", "frames", "fps", "joints"}
+    assert (doc["up"], doc["units"]) == MANIFEST_UP_UNITS[rel]
+    obj = animkit.load(shared_data / rel)
+    motion = obj if isinstance(obj, animkit.Motion) else obj.motions[0].to_motion(None)
+    assert doc["frames"] == motion.num_frames
+    assert doc["fps"] == pytest.approx(motion.fps)
+    assert doc["joints"] == list(obj.skeleton.names)
+    assert isinstance(doc["height"], float) and doc["height"] > 0
+
+
+def test_info_json_several_files_and_unclear_up(shared_data, capsys):
+    sin = shared_data / "bvh/fairmotion_synthetic/sinusoidal.bvh"
+    assert run("info", "--json", sin, "builtin:walk") == 0
+    docs = json.loads(capsys.readouterr().out)
+    assert [d["up"] for d in docs] == [None, "y"]
+    assert run("info", sin) == 0
+    out = capsys.readouterr().out
+    assert "unclear" in out and "--up" not in out
+
+
+def test_info_advises_only_the_right_conversion(shared_data, tmp_path, capsys):
+    """A Z-up file is told --up z, and converting with it gives a Y-up file."""
+    src = shared_data / "bvh/makehuman/zombieWalk1.bvh"
+    assert run("info", src) == 0
+    assert "convert with --up z" in capsys.readouterr().out
+    out = tmp_path / "y.bvh"
+    assert run("convert", src, out, "--up", "z") == 0
+    capsys.readouterr()
+    assert run("info", "--json", out) == 0
+    assert json.loads(capsys.readouterr().out)["up"] == "y"

@@ -583,3 +583,33 @@ def test_writer_keeps_materials(tmp_path, shared_data, ext):
     assert np.allclose(back.material.base_color, mesh.material.base_color)
     assert np.allclose(back.uvs, mesh.uvs)
     assert back.material.name == mesh.material.name
+
+
+def test_warnings_are_grouped_by_kind(tmp_path):
+    """Regression: one file gave a warning line per primitive (morph targets) and per mesh
+    (weights); now one line per kind, with the count."""
+    doc = _mini_gltf()
+    buf = bytearray(base64.b64decode(doc["buffers"][0]["uri"].split(",", 1)[1]))
+    off = doc["bufferViews"][2]["byteOffset"]
+    buf[off : off + 16 * 4] = np.array([[0.5, 0, 0, 0]] * 4, np.float32).tobytes()
+    doc["buffers"][0]["uri"] = (
+        "data:application/octet-stream;base64," + base64.b64encode(bytes(buf)).decode()
+    )
+    prim = doc["meshes"][0]["primitives"][0]
+    prim["targets"] = [{"POSITION": 0}]
+    n = 7
+    doc["meshes"] = [{"name": f"m{i}", "primitives": [dict(prim)] * 3} for i in range(n)]
+    doc["nodes"] += [{"name": f"skin{i}", "mesh": i, "skin": 0} for i in range(1, n)]
+    doc["scenes"][0]["nodes"] += list(range(3, 3 + n - 1))
+    doc["animations"][0]["channels"].append({"sampler": 0, "target": {"path": "weights"}})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        char = read_gltf(_write(tmp_path, doc))
+    assert len(char.meshes) == 3 * n
+    lines = [str(w.message) for w in caught if issubclass(w.category, AnimkitWarning)]
+    assert len(lines) == 3, lines
+    morph = next(x for x in lines if "morph targets" in x)
+    assert f"{3 * n} x" in morph and "and 18 more" in morph
+    weights = next(x for x in lines if "renormalised" in x)
+    assert f"{3 * n} x" in weights
+    assert any("channels skipped" in x for x in lines)

@@ -100,27 +100,47 @@ def _convert_options(motion: Motion, args: argparse.Namespace) -> Motion:
     return motion
 
 
-def _print_warnings(collected: list[str]) -> None:
+def _group_warnings(collected: list[str]) -> list[str]:
+    """One line per kind of warning: messages that differ only in numbers and quoted names
+    are counted together (``12 x ...``) and shown once."""
+    import re
+
+    groups: dict[str, list[str]] = {}
     for w in collected:
-        print(f"animkit: warning: {w}", file=sys.stderr)
+        key = re.sub(r"'[^']*'|\d+(\.\d+)?(e[-+]?\d+)?", "#", w)
+        groups.setdefault(key, []).append(w)
+    return [ws[0] if len(ws) == 1 else f"{len(ws)} x {ws[0]} (and alike)" for ws in groups.values()]
+
+
+def _print_warnings(collected: list[str], prefix: str = "") -> None:
+    for w in _group_warnings(collected):
+        print(f"animkit: warning: {prefix}{w}", file=sys.stderr)
 
 
 # ---------------------------------------------------------------------------- commands
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from .info import describe_character, describe_motion
+    from .info import describe_character, describe_motion, info_json
     from .skinning import Character
 
+    docs = []
     for k, path in enumerate(args.files):
         collected: list[str] = []
         obj = _load(path, args, collected)
+        if args.json:
+            _print_warnings(collected, prefix=f"{path}: ")
+            docs.append(info_json(obj))
+            continue
         if k:
             print()
+        collected = _group_warnings(collected)
         if isinstance(obj, Character):
             print(describe_character(obj, path, _format_of(path), collected))
         else:
             print(describe_motion(obj, path, _format_of(path), collected).text())
+    if args.json:
+        print(json.dumps(docs[0] if len(docs) == 1 else docs))
     return 0
 
 
@@ -395,6 +415,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="a .bvh, .amc, .asf, .gltf or .glb file, or builtin:NAME "
         "(walk, run, idle, wave, jump)",
+    )
+    sp.add_argument(
+        "--json",
+        action="store_true",
+        help='print {"up": "y"|"z"|"-y"|...|null, "height": float, "units": "cm"|...|null, '
+        '"frames": int, "fps": float, "joints": [names]} (a list of them for several files); '
+        "warnings go to stderr",
     )
     add_read_options(sp)
     sp.set_defaults(func=cmd_info)

@@ -3,15 +3,25 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from .kinematics import end_site_positions, forward_kinematics_arrays
 from .motion import Motion
 
-__all__ = ["BodySize", "describe_motion", "estimate_body_size"]
+__all__ = ["BodySize", "describe_motion", "estimate_body_size", "info_json"]
 
-_AXES = "XYZ"
+_AXES = "xyz"
+
+#: (lowest, highest height, short name, description) of a standing human in common units
+_UNIT_TABLE = (
+    (1.0, 2.3, "m", "metres"),
+    (10.0, 23.0, "dm", "decimetres"),
+    (23.0, 35.0, "asf", "CMU/ASF units (1 unit = 1/0.45 inch = 56.44 mm)"),
+    (35.0, 90.0, "in", "inches"),
+    (100.0, 230.0, "cm", "centimetres"),
+    (1000.0, 2300.0, "mm", "millimetres"),
+)
 
 
 @dataclass(frozen=True)
@@ -19,81 +29,85 @@ class BodySize:
     """What the data say about the body's size and orientation.
 
     Attributes:
-        height: extent along the estimated up axis, median over sampled frames (file units).
-        up_axis: ``"X"``, ``"Y"`` or ``"Z"`` (``"-Y"``... when pointing down the axis).
-        extents: median extent of the body along X, Y, Z.
-        units: a guess at the length unit from the height of a human-sized body.
+        height: extent of the body (the joints under the lowest joint above both head and
+            feet, so a static ground-level root 5 m away does not count) along ``up_axis``,
+            median over the sampled frames, in file units; along Y when the up axis is unclear.
+        up_axis: :func:`animkit.up_axis.detect_up`'s answer (``"y"``, ``"z"``, ``"-y"``...) or
+            ``None`` when the body does not say.
+        extents: median extent of the body along X, Y, Z (file units).
+        units: a description of the guessed length unit (``"centimetres"``...), or a sentence
+            saying why there is no guess.
+        unit: the short name of the guess (``"m"``, ``"dm"``, ``"asf"``, ``"in"``, ``"cm"``,
+            ``"mm"``) or ``None``: only a clearly upright, human-proportioned body (its
+            horizontal extent at most 1.3 times its height) of a human height in one of those
+            units gets a guess.
     """
 
     height: float
-    up_axis: str
+    up_axis: str | None
     extents: tuple[float, float, float]
     units: str
+    unit: str | None = None
 
 
-def _guess_units(h: float) -> str:
-    table = [
-        (1.0, 2.3, "metres (a human-sized body)"),
-        (10.0, 23.0, "decimetres, or CMU/ASF units (1/0.45 inch) if about 25-30"),
-        (23.0, 35.0, "CMU/ASF units (1 unit = 1/0.45 inch = 56.44 mm)"),
-        (35.0, 90.0, "inches"),
-        (100.0, 230.0, "centimetres"),
-        (1000.0, 2300.0, "millimetres"),
-    ]
-    for lo, hi, name in table:
+def _guess_units(h: float) -> tuple[str | None, str]:
+    for lo, hi, short, name in _UNIT_TABLE:
         if lo <= h <= hi:
-            return name
-    return "unknown (not a human-sized body in common units)"
+            return short, name
+    return None, "unknown (not a human-sized body in common units)"
 
 
-def _upper_body(motion: Motion) -> tuple[int, list[int]]:
-    """(branch joint, joints of its largest child subtree): for a human the pelvis and the
-    spine with arms and head."""
-    sk = motion.skeleton
-    node = 0
-    while len(sk.children(node)) == 1:
-        node = sk.children(node)[0]
-    kids = sk.children(node)
-    if not kids:
-        return 0, list(range(len(sk)))
-    best = max(kids, key=lambda c: len(sk.descendants(c)))
-    return node, [best, *sk.descendants(best)]
+def _body_joints(sk, head: list[int], feet: list[int]) -> list[int]:
+    """The joints under (and including) the lowest common ancestor of head and feet."""
+    if not head or not feet:
+        return list(range(len(sk)))
+    chains = [set(sk.chain(j)) for j in (*head, *feet)]
+    common = set.intersection(*chains)
+    if not common:
+        return list(range(len(sk)))
+    top = max(common, key=lambda j: len(sk.chain(j)))
+    return [top, *sk.descendants(top)]
 
 
-def estimate_body_size(motion: Motion, samples: int = 9) -> BodySize:
-    """Estimate height, up axis and units from a few frames (joints and end sites).
+def estimate_body_size(motion: Any) -> BodySize:
+    """Estimate the up axis (:func:`animkit.up_axis.detect_up`), height and units of a body.
 
-    The up axis is the main direction from the pelvis (the first joint with several children)
-    towards its largest child subtree (the upper body); the height is the body's extent along
-    it, median over the sampled frames."""
-    sk = motion.skeleton
-    if motion.num_frames == 0:
-        pos = sk.rest_positions()[None]
-        pts = np.concatenate([pos, sk.rest_end_site_positions()[None]], axis=1)
-    else:
-        idx = np.unique(
-            np.linspace(0, motion.num_frames - 1, min(samples, motion.num_frames)).round()
-        )
-        idx = idx.astype(np.int64)
-        tr = None if motion.translations is None else motion.translations[idx]
-        frames = forward_kinematics_arrays(
-            sk, motion.rotations[idx], motion.root_positions[idx], tr
-        )
-        pos = frames.positions
-        pts = np.concatenate([pos, end_site_positions(sk, frames)], axis=1)
+    Args:
+        motion: a :class:`Motion` (up to 64 evenly spread frames), :class:`KeyframeMotion`,
+            :class:`Posture` or skinned :class:`~animkit.Character`.
+    """
+    from .up_axis import _positions, up_cues
+
+    cues = up_cues(motion)
+    sk, pos = _positions(motion)
+    body = _body_joints(sk, cues["head"], cues["feet"])
+    ends = [len(sk) + e for e, p in enumerate(sk.end_site_parents) if int(p) in set(body)]
+    pts = pos[:, body + ends]
     ext = np.median(pts.max(axis=1) - pts.min(axis=1), axis=0)
-    branch, upper = _upper_body(motion)
-    d = np.mean(pos[:, upper].mean(axis=1) - pos[:, branch], axis=0)
-    if np.linalg.norm(d) < 1e-12:
-        up = 1
-        sign = 1.0
+    up = cues["up"]
+    axis = 1 if up is None else _AXES.index(up[-1])
+    h = float(ext[axis])
+    if up is None:
+        unit, units = None, "unknown (the up axis is unclear, so the height is too)"
+    elif np.delete(ext, axis).max() > 1.3 * h:
+        unit, units = None, "unknown (not an upright human-proportioned body)"
     else:
-        up = int(np.argmax(np.abs(d)))
-        sign = float(np.sign(d[up]))
-    h = float(ext[up])
-    return BodySize(
-        h, ("-" if sign < 0 else "") + _AXES[up], tuple(float(x) for x in ext), _guess_units(h)
-    )
+        unit, units = _guess_units(h)
+    return BodySize(h, up, tuple(float(x) for x in ext), units, unit)
+
+
+def _up_line(size: BodySize) -> str:
+    up = size.up_axis
+    if up is None:
+        return (
+            "unclear (no head above feet standing on a ground plane was found); "
+            "no conversion advised"
+        )
+    if up == "y":
+        return "Y"
+    if up in ("x", "z"):
+        return f"{up.upper()} (not Y-up: convert with --up {up})"
+    return f"{up.upper()} (upside down or lying along {up[-1].upper()}: --up cannot turn it)"
 
 
 @dataclass
@@ -116,16 +130,12 @@ class MotionReport:
             f"frames:     {m.num_frames}",
             f"frame time: {m.frame_time:.9g} s ({m.fps:.6g} fps)",
             f"duration:   {m.duration:.6g} s",
-            f"height:     {self.size.height:.4g} units along {self.size.up_axis} "
+            f"height:     {self.size.height:.4g} units along "
+            f"{(self.size.up_axis or 'y')[-1].upper()} "
             f"(body extents X {self.size.extents[0]:.4g}, Y {self.size.extents[1]:.4g}, "
             f"Z {self.size.extents[2]:.4g})",
             f"units:      {self.size.units}",
-            f"up axis:    {self.size.up_axis}"
-            + (
-                ""
-                if self.size.up_axis == "Y"
-                else f" (not Y-up: convert with --up {self.size.up_axis.lower().lstrip('-')})"
-            ),
+            f"up axis:    {_up_line(self.size)}",
         ]
         if m.translations is not None:
             moving = [
@@ -158,24 +168,73 @@ def describe_motion(
     return MotionReport(path, fmt, motion, estimate_body_size(motion), list(warnings or []))
 
 
+def character_size(char: Any) -> BodySize:
+    """:func:`estimate_body_size` of a skinned character, measured on its skin in the rest
+    pose (its skeleton's joints when it has no meshes); the up axis comes from the skeleton
+    (its first animation, else its rest posture)."""
+    size = estimate_body_size(char)
+    verts = char.skin() if char.meshes else []
+    if not verts:
+        return size
+    allv = np.concatenate(verts)
+    ext = np.ptp(allv, axis=0)
+    up = size.up_axis
+    axis = 1 if up is None else _AXES.index(up[-1])
+    h = float(ext[axis])
+    if up is None:
+        unit, units = None, size.units
+    elif np.delete(ext, axis).max() > 1.3 * h:
+        unit, units = None, "unknown (not an upright human-proportioned body)"
+    else:
+        unit, units = _guess_units(h)
+    return BodySize(h, up, tuple(float(x) for x in ext), units, unit)
+
+
+def info_json(obj: Any) -> dict[str, Any]:
+    """The ``animkit info --json`` object of a loaded file: ``{"up": "y" | "z" | "-y" | ...
+    | None, "height": float (file units, along the up axis), "units": "m" | "dm" | "asf" |
+    "in" | "cm" | "mm" | None, "frames": int, "fps": float, "joints": [names]}``.
+
+    A character's frames and fps are those of its first animation sampled at its keys' own
+    spacing (0 and 0.0 when it has none)."""
+    from .motion import KeyframeMotion
+
+    if hasattr(obj, "rest_posture") and hasattr(obj, "motions"):
+        size = character_size(obj)
+        clip = obj.motions[0] if obj.motions else None
+        if isinstance(clip, KeyframeMotion):
+            clip = clip.to_motion(None)
+        sk = obj.skeleton
+    else:
+        size = estimate_body_size(obj)
+        clip = obj.to_motion(None) if isinstance(obj, KeyframeMotion) else obj
+        sk = clip.skeleton
+    return {
+        "up": size.up_axis,
+        "height": float(size.height),
+        "units": size.unit,
+        "frames": int(clip.num_frames) if clip is not None else 0,
+        "fps": float(clip.fps) if clip is not None else 0.0,
+        "joints": list(sk.names),
+    }
+
+
 def describe_character(char, path: str, fmt: str, warnings: list[str] | None = None) -> str:
     """The ``animkit info`` report of a skinned character (glTF)."""
-    import numpy as np
-
     sk = char.skeleton
     lines = [
         f"file:       {path}",
         f"format:     {fmt}",
         f"skeleton:   {len(sk)} joints (nodes of the rig), {len(sk.roots)} root(s)",
     ]
-    verts = char.skin() if char.meshes else []
-    if verts:
-        allv = np.concatenate(verts)
-        ext = np.ptp(allv, axis=0)
-        lines.append(
-            f"size:       {ext[1]:.4g} units tall (extents X {ext[0]:.4g}, Y {ext[1]:.4g}, "
-            f"Z {ext[2]:.4g}) in the rest pose; units: {_guess_units(float(ext.max()))}"
-        )
+    size = character_size(char)
+    lines.append(
+        f"size:       {size.height:.4g} units along {(size.up_axis or 'y')[-1].upper()} "
+        f"(extents X {size.extents[0]:.4g}, Y {size.extents[1]:.4g}, Z {size.extents[2]:.4g})"
+        f"{' in the rest pose' if char.meshes else ''}"
+    )
+    lines.append(f"units:      {size.units}")
+    lines.append(f"up axis:    {_up_line(size)}")
     lines.append(f"meshes:     {len(char.meshes)}")
     for m in char.meshes:
         mesh = m.mesh

@@ -136,7 +136,8 @@ def up_cues(obj: Any) -> dict[str, Any]:
     ``share`` (largest absolute component of it), ``above`` (share of frames with the head
     above the feet along the best axis), ``foot_lift`` (mean height of the lowest foot above
     the body's lowest point, in body heights), ``source`` (``"names"``, ``"hierarchy"`` or
-    ``None``) and ``up`` (the answer).
+    ``None``), ``head`` and ``feet`` (the joint indices used, empty when none were found) and
+    ``up`` (the answer).
     """
     sk, pos = _positions(obj)
     out: dict[str, Any] = {
@@ -145,6 +146,8 @@ def up_cues(obj: Any) -> dict[str, Any]:
         "above": 0.0,
         "foot_lift": None,
         "source": None,
+        "head": [],
+        "feet": [],
         "up": None,
     }
     cues = _name_cues(sk)
@@ -155,6 +158,7 @@ def up_cues(obj: Any) -> dict[str, Any]:
     if cues is None:
         return out
     head, feet = cues
+    out.update(head=list(head), feet=list(feet))
     v = pos[:, head].mean(axis=1) - pos[:, feet].mean(axis=1)  # (F, 3)
     length = np.linalg.norm(v, axis=1)
     ok = length > 1e-9 * max(1.0, float(np.abs(pos).max()))

@@ -68,6 +68,22 @@ class _Reader:
         self.path = path
         self._cache: dict[int, NDArray] = {}
         self._materials: dict[int, tuple[Material, int]] = {}
+        self.notes: dict[str, list[str]] = {}
+
+    def note(self, kind: str, where: str) -> None:
+        """Record a recoverable problem; :meth:`warn_grouped` reports each kind once."""
+        self.notes.setdefault(kind, []).append(where)
+
+    def warn_grouped(self) -> None:
+        """One :class:`AnimkitWarning` per kind of problem, with its count and the first few
+        places (a file with 12 morph-target primitives gives one line, not 12)."""
+        for kind, wheres in self.notes.items():
+            shown = ", ".join(wheres[:3]) + (
+                f" and {len(wheres) - 3} more" if len(wheres) > 3 else ""
+            )
+            count = f"{len(wheres)} x " if len(wheres) > 1 else ""
+            warnings.warn(f"{self.path}: {count}{kind} ({shown})", AnimkitWarning, stacklevel=4)
+        self.notes = {}
 
     def error(self, reason: str, field: str) -> ParseError:
         return ParseError(reason, self.path, None, field)
@@ -238,11 +254,9 @@ class _Reader:
             ti = self.index(info.get("index"), "textures", f"{tfield}.index")
             source = self.items("textures")[ti].get("source")
             if source is None:
-                warnings.warn(
-                    f"{self.path}: textures[{ti}] has no image source (an extension's?); "
-                    "its material is drawn in its base colour",
-                    AnimkitWarning,
-                    stacklevel=4,
+                self.note(
+                    "texture without an image source (an extension's?): drawn in the base colour",
+                    f"textures[{ti}]",
                 )
             else:
                 ii = self.index(source, "images", f"textures[{ti}].source")
@@ -268,7 +282,7 @@ class _Reader:
             try:
                 raw = _uri_bytes(img["uri"], self.path, f"{where}.uri")
             except ParseError as exc:  # a missing texture should not stop the animation
-                warnings.warn(f"{exc}; drawn in its base colour", AnimkitWarning, stacklevel=5)
+                self.note(f"texture not read, drawn in the base colour: {exc.reason}", where)
                 return None
         else:
             raise self.error("an image needs a bufferView or a uri", where)
@@ -277,11 +291,7 @@ class _Reader:
                 im.load()
                 rgba = np.array(im.convert("RGBA"), dtype=np.uint8)
         except Exception as exc:  # Pillow raises many types (SyntaxError for broken PNGs)
-            warnings.warn(
-                f"{self.path}: {where} cannot be decoded ({exc}); drawn in its base colour",
-                AnimkitWarning,
-                stacklevel=5,
-            )
+            self.note(f"image cannot be decoded ({exc}); drawn in the base colour", where)
             return None
         return rgba
 
@@ -540,9 +550,11 @@ def read_gltf(path: str | PathLike[str], *, name: str | None = None) -> Characte
     doc, buffers = _load_document(spath)
     r = _Reader(doc, buffers, spath)
     try:
-        return _build(r, name)
+        char = _build(r, name)
     except SkinningError as exc:
         raise ParseError(str(exc), spath) from None
+    r.warn_grouped()
+    return char
 
 
 def _build(r: _Reader, name: str | None) -> Character:
@@ -627,12 +639,7 @@ def _build(r: _Reader, name: str | None) -> Character:
                 skin_i = nodes[node].get("skin")
                 if skin_i is None or not sets:
                     if skin_i is not None:
-                        warnings.warn(
-                            f"{r.path}: mesh {label!r} has a skin but no JOINTS/WEIGHTS; "
-                            "drawn rigidly",
-                            AnimkitWarning,
-                            stacklevel=3,
-                        )
+                        r.note("skinned mesh without JOINTS/WEIGHTS: drawn rigidly", repr(label))
                     out_meshes.append(SkinnedMesh.rigid(geo, index[node]))
                     continue
                 skin = skins[skin_i]
@@ -664,7 +671,13 @@ def _build(r: _Reader, name: str | None) -> Character:
                     warnings.simplefilter("always")
                     sm = SkinnedMesh.make(geo, joints, ibm, idx, w, num_joints=len(skeleton))
                 for c in caught:
-                    warnings.warn(f"{r.path}: {c.message}", AnimkitWarning, stacklevel=3)
+                    text = str(c.message)
+                    name, _, rest_of = text.partition(" weights: ")
+                    if rest_of:  # "mesh 'x' weights: 210 of 3273 vertices ..."
+                        detail = rest_of.removesuffix("; renormalised to 1")
+                        r.note("weights renormalised to sum 1", f"{name}: {detail}")
+                    else:
+                        r.note(text, f"mesh {label!r}")
                 out_meshes.append(sm)
     motions = [
         _animation(r, ai, anim, index, skeleton, rest)
@@ -703,12 +716,7 @@ def _primitive(
         material, coord = r.material(prim["material"], f"{where}.material")
     uvs = per_vertex(f"TEXCOORD_{coord}", 2)
     if material is not None and material.texture is not None and uvs is None:
-        warnings.warn(
-            f"{r.path}: {where} has a textured material but no TEXCOORD_{coord}; "
-            "drawn in its base colour",
-            AnimkitWarning,
-            stacklevel=4,
-        )
+        r.note(f"textured material but no TEXCOORD_{coord}: drawn in the base colour", where)
         material = Material.make(material.name, material.base_color, None)
     mode = prim.get("mode", 4)
     if "indices" in prim:
@@ -733,20 +741,12 @@ def _primitive(
         k = np.arange(1, len(ind) - 1)
         faces = np.stack([np.full_like(k, ind[0]), ind[k], ind[k + 1]], axis=1)
     elif mode in (0, 1, 2, 3):
-        warnings.warn(
-            f"{r.path}: {where} draws points or lines (mode {mode}); no faces kept",
-            AnimkitWarning,
-            stacklevel=4,
-        )
+        r.note("points or lines (no faces kept)", f"{where} mode {mode}")
         faces = np.zeros((0, 3), dtype=np.int64)
     else:
         raise r.error(f"unknown primitive mode {mode!r}", f"{where}.mode")
     if prim.get("targets"):
-        warnings.warn(
-            f"{r.path}: {where} has morph targets; they are not applied",
-            AnimkitWarning,
-            stacklevel=4,
-        )
+        r.note("morph targets are not applied", where)
     sets = []
     k = 0
     while f"JOINTS_{k}" in attrs or f"WEIGHTS_{k}" in attrs:
@@ -846,11 +846,9 @@ def _animation(
             raise r.error(str(exc), cw) from None
         {"rotation": rot, "translation": trans, "scale": scale}[path][j] = track
     if skipped:
-        warnings.warn(
-            f"{r.path}: {where}: {skipped} channel(s) skipped "
-            "(morph weights or nodes outside the skeleton)",
-            AnimkitWarning,
-            stacklevel=3,
+        r.note(
+            "animation channels skipped (morph weights or nodes outside the skeleton)",
+            f"{where}: {skipped}",
         )
     if not (rot or trans or scale):
         return None

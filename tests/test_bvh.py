@@ -436,3 +436,81 @@ def test_channel_value_formatting_keeps_significant_digits(precision):
     )
     with pytest.raises(ValueError, match="precision"):
         bvhio._format_rows(values, 0)
+
+
+# ------------------------------------------------ hierarchies from other writers (JOINT root)
+
+
+def _joint_rooted(text: str) -> str:
+    """The file as a common Python BVH writer writes it: the root as ``JOINT``, and every End
+    Site as a leaf ``JOINT <parent>_End { OFFSET ... CHANNELS 0 }``."""
+    import re
+
+    text = text.replace("\r\n", "\n")
+    text = re.sub(r"^(\s*)ROOT\b", r"\1JOINT", text, count=1, flags=re.M)
+    lines = text.split("\n")
+    out = []
+    stack = []  # joint names of the open blocks
+    i = 0
+    while i < len(lines):
+        ln = lines[i]
+        s = ln.strip()
+        if s.startswith("JOINT"):
+            stack.append(s.split(None, 1)[1])
+        if s.startswith("End Site"):
+            pad = ln[: len(ln) - len(ln.lstrip())]
+            block = []
+            i += 1
+            while lines[i].strip() != "}":
+                block.append(lines[i].strip())
+                i += 1
+            offset = next(b for b in block if b.startswith("OFFSET"))
+            out += [f"{pad}JOINT {stack[-1]}_End", f"{pad}{{", f"{pad}  {offset}"]
+            out += [f"{pad}  CHANNELS 0", f"{pad}}}"]
+            i += 1
+            continue
+        if s == "}" and stack:
+            stack.pop()
+        if s == "MOTION":
+            out += lines[i:]
+            break
+        out.append(ln)
+        i += 1
+    return "\n".join(out)
+
+
+@pytest.mark.parametrize(
+    "rel, toolbox",
+    [
+        ("bvh/bvh-toolbox/walk01.bvh", "bvh-toolbox_repo/walk01_pos.csv"),
+        (
+            "bvh/mocapbank_via_bvh-python/test_mocapbank.bvh",
+            "bvh_world_positions_bvhtoolbox/test_mocapbank_pos.csv",
+        ),
+    ],
+)
+def test_joint_rooted_file_with_channel_less_leaves(shared_data, tmp_path, rel, toolbox):
+    """Regression: a hierarchy starting with JOINT (leaves as CHANNELS 0 joints, no End Site)
+    was rejected ("JOINT outside a joint's block"); it reads, warns, and matches Blender."""
+    text = _joint_rooted((shared_data / rel).read_text())
+    assert "ROOT" not in text and "End Site" not in text
+    path = tmp_path / "joint_rooted.bvh"
+    path.write_text(text)
+    with pytest.warns(AnimkitWarning, match="starts with JOINT, not ROOT"):
+        motion = animkit.load(path)
+    ref = json.loads(
+        (shared_data / "reference/bvh_world_positions_blender" / f"{stem(rel)}.json").read_text()
+    )
+    names = list(motion.skeleton.names)
+    ours = motion.joint_positions()[ref["frames"]][:, [names.index(n) for n in ref["joints"]]]
+    height = motion_height(motion)
+    assert np.abs(ours - np.asarray(ref["positions"])).max() <= 1e-4 * height
+    # the leaf joints sit where the End Sites were (bvh-toolbox's <parent>_End columns)
+    header, data = _read_pos_csv(shared_data / "reference" / toolbox)
+    cols = [h[:-2] for h in header[1::3]]
+    ends = [n for n in cols if n.endswith("_End")]
+    assert ends and set(ends) <= set(names)
+    theirs = data[:, 1:].reshape(data.shape[0], -1, 3)[:, [cols.index(n) for n in ends]]
+    ours = motion.joint_positions()[:, [names.index(n) for n in ends]]
+    assert np.abs(ours - theirs).max() <= 1e-4 * height
+    assert motion.skeleton.num_end_sites == 0

@@ -3,8 +3,10 @@
 Reading handles the dialects that exist: per-joint channel orders, 6 channels on any joint,
 End Sites (named or not) and leaf joints without them, CRLF / LF / lone-CR line ends and mixes
 of them, tabs, case-insensitive keywords, joint names with spaces and colons, ``Frame Time:
-.0083333``, exponents such as ``e-007``, several ROOT hierarchies, and a frame count that does
-not match the rows present (a warning; the rows present are used).
+.0083333``, exponents such as ``e-007``, several ROOT hierarchies, a hierarchy that starts with
+``JOINT`` instead of ``ROOT`` (a warning; read as a root, as Blender does), leaves written as
+``JOINT name { OFFSET ... CHANNELS 0 }`` without an End Site, and a frame count that does not
+match the rows present (a warning; the rows present are used).
 
 Rules (the conventions of Blender's and three.js's importers):
 
@@ -180,8 +182,17 @@ def _parse_hierarchy(text: str, path: str | None) -> list[_Node]:
         if key in ("ROOT", "JOINT"):
             if key == "ROOT" and stack:
                 raise toks.error("ROOT inside another joint's block", "ROOT")
-            if key == "JOINT" and (not stack or stack[-1][0] != "joint"):
-                raise toks.error("JOINT outside a joint's block", "JOINT")
+            if key == "JOINT" and stack and stack[-1][0] != "joint":
+                raise toks.error("JOINT inside an End Site", "JOINT")
+            if key == "JOINT" and not stack:
+                # a hierarchy written with JOINT for its root (a common Python BVH writer
+                # does this; Blender reads it as a root)
+                warnings.warn(
+                    f"{path or '<text>'}, line {line}: the hierarchy starts with JOINT, not "
+                    "ROOT; read as a root joint",
+                    AnimkitWarning,
+                    stacklevel=4,
+                )
             name, brace = _name_from(toks.rest_of_line(), toks, key)
             if len(nodes) >= _MAX_JOINTS:
                 raise toks.error(f"more than {_MAX_JOINTS} joints")

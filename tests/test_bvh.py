@@ -514,3 +514,69 @@ def test_joint_rooted_file_with_channel_less_leaves(shared_data, tmp_path, rel, 
     ours = motion.joint_positions()[:, [names.index(n) for n in ends]]
     assert np.abs(ours - theirs).max() <= 1e-4 * height
     assert motion.skeleton.num_end_sites == 0
+
+
+# ------------------------------------------------- writing angles that are not the file's own
+
+
+def _sweep_motion(shared_data, frames=151):
+    """walk01 (ZXY joints) with its RightArm sweeping X from 0 to 150 degrees (plus some Z and
+    Y), and the root spinning a full turn about Y: rotations made with scipy."""
+    from scipy.spatial.transform import Rotation
+
+    src = animkit.load(shared_data / "bvh/bvh-toolbox/walk01.bvh")
+    f = min(frames, src.num_frames)
+    t = np.linspace(0.0, 1.0, f)
+    sweep = np.stack([20 * np.sin(3 * t), 150 * t, 15 * np.cos(2 * t)], axis=1)  # Z, X, Y
+    rots = np.array(src.rotations[:f])
+    j = src.skeleton.index("RightArm")
+    xyzw = Rotation.from_euler("ZXY", sweep, degrees=True).as_quat()
+    rots[:, j] = xyzw[:, [3, 0, 1, 2]]
+    spin = Rotation.from_euler("ZXY", np.stack([0 * t, 10 * t, 360 * t], 1), degrees=True)
+    rots[:, 0] = spin.as_quat()[:, [3, 0, 1, 2]]
+    motion = animkit.Motion(
+        src.skeleton,
+        rots,
+        np.array(src.root_positions[:f]),
+        src.frame_time,
+        translations=None if src.translations is None else np.array(src.translations[:f]),
+    )
+    assert motion.source is None  # no file angles to reproduce
+    return motion, j
+
+
+def test_written_euler_curves_are_smooth_and_exact(shared_data, tmp_path):
+    """Regression: past 90 degrees of X a ZXY joint was written with 180-degree jumps in Z and
+    Y (np.unwrap fixes 360-degree wraps, not the (a+180, 180-b, c+180) branch switch)."""
+    from scipy.spatial.transform import Rotation
+
+    motion, j = _sweep_motion(shared_data)
+    out = tmp_path / "sweep.bvh"
+    animkit.save(motion, out)
+    back = animkit.load(out)
+    values = back.source.channel_values
+    sk = back.skeleton
+    col = 0
+    for k, joint in enumerate(sk.joints):
+        chans = list(joint.channels)
+        rot = [c for c in chans if c.endswith("rotation")]
+        cols = [col + i for i, c in enumerate(chans) if c.endswith("rotation")]
+        col += len(chans)
+        if len(rot) != 3:
+            continue
+        ang = values[:, cols]
+        order = "".join(c[0] for c in rot)
+        want = Rotation.from_quat(np.asarray(motion.rotations[:, k])[:, [1, 2, 3, 0]])
+        # smooth: no frame-to-frame step above a few degrees more than the joint turned
+        # (the sweep turns 1 degree a frame; a branch switch jumps 180)
+        turned = np.degrees((want[1:] * want[:-1].inv()).magnitude())
+        steps = np.abs(np.diff(ang, axis=0)).max(axis=1)
+        assert np.all(steps <= np.maximum(5.0, 3.0 * turned)), (joint.name, steps.max())
+        # exact: scipy's intrinsic rotations of the written angles are the motion's rotations
+        got = Rotation.from_euler(order.upper(), ang, degrees=True)
+        assert np.degrees((got * want.inv()).magnitude()).max() < 1e-3, joint.name
+    # the swept joint's X angle runs on past 90 degrees to 150 (the case that used to flip)
+    xcol = sum(len(jt.channels) for jt in sk.joints[:j]) + list(sk.joints[j].channels).index(
+        "Xrotation"
+    )
+    assert values[-1, xcol] == pytest.approx(150.0, abs=1e-3)

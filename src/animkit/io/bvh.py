@@ -22,8 +22,9 @@ the file, the line and what was expected (:class:`~animkit.errors.ParseError`).
 
 Writing keeps joint names, channel layouts and orders, end sites and the frame time. When a
 motion was read from a BVH file and is unchanged, the written Euler angles are the file's own
-(so read -> write -> read reproduces every channel value); otherwise each joint's angles are
-the canonical decomposition made continuous over time. Writes are atomic.
+(so read -> write -> read reproduces every channel value); otherwise each frame's angles are
+the Euler triple nearest the previous frame's (:func:`continuous_euler`: both Euler branches
+and 360-degree turns), so curve editors see smooth curves. Writes are atomic.
 """
 
 from __future__ import annotations
@@ -670,6 +671,42 @@ def _fits_axes(q: NDArray, rot_channels: tuple[str, ...]) -> bool:
     return bool(np.all(np.abs(ang[..., len(axes) :]) < 1e-9))
 
 
+def _wrap_pi(a: NDArray) -> NDArray:
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def continuous_euler(q: NDArray, order: str, switch_branches: bool = True) -> NDArray:
+    """``(F, 3)`` Euler angles in degrees of ``(F, 4)`` quaternions over time, each frame's
+    triple the one nearest the previous frame's.
+
+    Every rotation has two Euler triples, ``(a, b, c)`` and ``(a + 180, 180 - b, c + 180)``
+    (Tait-Bryan), each up to 360-degree turns. The canonical decomposition keeps ``b`` within
+    +-90 degrees, so a joint whose middle angle sweeps past 90 degrees jumps by 180 in the
+    other two; ``np.unwrap`` cannot see that. Here the branch switches where the other
+    triple is nearer the previous frame (both branches move by the same amounts, so the choice
+    is made for all frames at once), then the 360-degree turns are unwrapped.
+    ``switch_branches=False`` keeps the canonical branch (joints with fewer than 3 rotation
+    channels, whose missing angles must stay 0).
+    """
+    from ..rotations import euler_equivalent
+
+    a = quat_to_euler(q, order)
+    # Gimbal lock (middle angle at +-90 degrees, or 0/180 for proper Euler orders): only the
+    # sum or difference of the outer angles is defined and the canonical split puts it all in
+    # one of them. Take the split nearest the previous frame's instead.
+    mid = a[:, 1] if order[0] != order[2] else a[:, 1] - 0.5 * np.pi
+    locked = np.flatnonzero(np.abs(np.abs(mid) - 0.5 * np.pi) < 1e-6)
+    for f in locked[locked > 0]:
+        a[f] = quat_to_euler(q[f], order, near=a[f - 1])
+    if switch_branches and len(a) > 1:
+        b = euler_equivalent(a, order)
+        same = np.sum(_wrap_pi(a[1:] - a[:-1]) ** 2, axis=-1)
+        cross = np.sum(_wrap_pi(a[1:] - b[:-1]) ** 2, axis=-1)
+        branch = np.concatenate([[0], np.cumsum(cross < same)]) % 2 == 1
+        a = np.where(branch[:, None], b, a)
+    return np.rad2deg(np.unwrap(a, axis=0))
+
+
 def motion_to_channels(
     motion: Motion,
     layout: list[tuple[str, ...]] | None = None,
@@ -704,8 +741,7 @@ def motion_to_channels(
                 near[:, : len(axes)] = src.channel_values[:, rot_cols]
                 ang = quat_to_euler(motion.rotations[:, j], order, degrees=True, near=near)
             else:
-                ang = quat_to_euler(motion.rotations[:, j], order, degrees=True)
-                ang = np.rad2deg(np.unwrap(np.deg2rad(ang), axis=0))
+                ang = continuous_euler(motion.rotations[:, j], order, len(axes) == 3)
             values[:, rot_cols] = ang[:, : len(axes)]
         for k, c in enumerate(chans):
             if c.endswith("position"):

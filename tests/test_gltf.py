@@ -613,3 +613,183 @@ def test_warnings_are_grouped_by_kind(tmp_path):
     weights = next(x for x in lines if "renormalised" in x)
     assert f"{3 * n} x" in weights
     assert any("channels skipped" in x for x in lines)
+
+
+# ------------------------------------------------------------ joint scales -> BVH (robot)
+
+
+def _robot_gltf(path, *, varying=False):
+    """A 5-joint arm whose joints carry scales (a constant 99 on the base, keyed; a constant
+    non-uniform (1, 2, 1) on the last joint above a leaf), rotating about several axes; with
+    ``varying`` the base's scale keys go from 99 to 50."""
+    from scipy.spatial.transform import Rotation
+
+    times = np.arange(7, dtype=np.float32) / 30.0
+    rot_a = Rotation.from_euler("zx", np.stack([40 * np.sin(9 * times), 25 * times], 1), True)
+    rot_b = Rotation.from_euler("y", (80 * times)[:, None], True)
+    scale = np.full((len(times), 3), 99.0, np.float32)
+    if varying:
+        scale[:, :] = np.linspace(99.0, 50.0, len(times))[:, None]
+    blobs = {
+        "pos": np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0]], np.float32),
+        "joints": np.zeros((3, 4), np.uint8),
+        "weights": np.array([[1, 0, 0, 0]] * 3, np.float32),
+        "ibm": np.stack([np.eye(4)] * 5).astype(np.float32),
+        "times": times,
+        "rot_a": rot_a.as_quat().astype(np.float32),
+        "rot_b": rot_b.as_quat().astype(np.float32),
+        "scale": scale,
+        "ind": np.array([0, 1, 2, 0], np.uint16),
+    }
+    views, accessors, buf = [], [], b""
+    kinds = {
+        "pos": ("VEC3", 5126),
+        "joints": ("VEC4", 5121),
+        "weights": ("VEC4", 5126),
+        "ibm": ("MAT4", 5126),
+        "times": ("SCALAR", 5126),
+        "rot_a": ("VEC4", 5126),
+        "rot_b": ("VEC4", 5126),
+        "scale": ("VEC3", 5126),
+        "ind": ("SCALAR", 5123),
+    }
+    index = {}
+    for key, arr in blobs.items():
+        data = arr.tobytes()
+        views.append({"buffer": 0, "byteOffset": len(buf), "byteLength": len(data)})
+        kind, ctype = kinds[key]
+        acc = {"bufferView": len(views) - 1, "componentType": ctype, "type": kind}
+        acc["count"] = len(arr) if key != "ind" else 3
+        if key == "times":
+            acc.update(min=[float(times.min())], max=[float(times.max())])
+        accessors.append(acc)
+        index[key] = len(accessors) - 1
+        buf += data + b"\x00" * ((-len(data)) % 4)
+    doc = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 5]}],
+        "nodes": [
+            {"name": "base", "children": [1], "scale": [99, 99, 99]},
+            {"name": "arm", "translation": [0, 0.01, 0], "children": [2]},
+            {"name": "fore", "translation": [0, 0.012, 0.002], "children": [3]},
+            {"name": "wrist", "translation": [0.003, 0.01, 0], "children": [4], "scale": [1, 2, 1]},
+            {"name": "tip", "translation": [0, 0.004, 0.001]},
+            {"name": "skin", "mesh": 0, "skin": 0},
+        ],
+        "meshes": [
+            {
+                "primitives": [
+                    {
+                        "attributes": {
+                            "POSITION": index["pos"],
+                            "JOINTS_0": index["joints"],
+                            "WEIGHTS_0": index["weights"],
+                        },
+                        "indices": index["ind"],
+                    }
+                ]
+            }
+        ],
+        "skins": [{"joints": [0, 1, 2, 3, 4], "inverseBindMatrices": index["ibm"]}],
+        "animations": [
+            {
+                "name": "move",
+                "samplers": [
+                    {"input": index["times"], "output": index["rot_a"]},
+                    {"input": index["times"], "output": index["rot_b"]},
+                    {"input": index["times"], "output": index["scale"]},
+                ],
+                "channels": [
+                    {"sampler": 0, "target": {"node": 1, "path": "rotation"}},
+                    {"sampler": 1, "target": {"node": 2, "path": "rotation"}},
+                    {"sampler": 2, "target": {"node": 0, "path": "scale"}},
+                ],
+            }
+        ],
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [
+            {
+                "byteLength": len(buf),
+                "uri": "data:application/octet-stream;base64," + base64.b64encode(buf).decode(),
+            }
+        ],
+    }
+    path.write_text(json.dumps(doc))
+    return path, doc, times, rot_a, rot_b, scale
+
+
+def _brute_force_positions(doc, t_index, rot_a, rot_b, scale):
+    """World positions of the 5 joints at key ``t_index``: 4x4 T R S matrices multiplied down
+    the chain (the glTF spec's rule)."""
+
+    def trs(node, rot=None, sc=None):
+        m = np.eye(4)
+        r = np.eye(3) if rot is None else rot.as_matrix()
+        s = np.asarray(sc if sc is not None else node.get("scale", [1, 1, 1]), float)
+        m[:3, :3] = r @ np.diag(s)
+        m[:3, 3] = node.get("translation", [0, 0, 0])
+        return m
+
+    nodes = doc["nodes"]
+    mats = [
+        trs(nodes[0], sc=scale[t_index]),
+        trs(nodes[1], rot=rot_a[t_index]),
+        trs(nodes[2], rot=rot_b[t_index]),
+        trs(nodes[3]),
+        trs(nodes[4]),
+    ]
+    world = np.eye(4)
+    out = []
+    for m in mats:
+        world = world @ m
+        out.append(world[:3, 3].copy())
+    return np.array(out)
+
+
+def test_constant_joint_scales_are_baked_into_bvh_offsets(tmp_path, capsys):
+    """Regression: a glTF with joint scales could not be written as BVH ("BVH has no scale
+    channels"); constant scales are baked into the offsets, and the BVH's joints are where
+    the glTF spec puts them."""
+    from animkit.cli import main
+
+    src, doc, times, rot_a, rot_b, scale = _robot_gltf(tmp_path / "robot.gltf")
+    out = tmp_path / "robot.bvh"
+    assert main(["convert", str(src), str(out)]) == 0, capsys.readouterr().err
+    bvh = animkit.load(out)
+    assert bvh.scales is None and bvh.num_frames == len(times)
+    names = list(bvh.skeleton.names)
+    order = [names.index(n) for n in ("base", "arm", "fore", "wrist", "tip")]
+    for k in range(len(times)):
+        want = _brute_force_positions(doc, k, rot_a, rot_b, scale)
+        got = bvh.joint_positions()[k, order]
+        assert np.abs(got - want).max() < 1e-5 * np.ptp(want, axis=0).max(), k
+
+
+def test_varying_joint_scales_name_the_flag(tmp_path, capsys):
+    from animkit.cli import main
+
+    src, *_ = _robot_gltf(tmp_path / "robot.gltf", varying=True)
+    out = tmp_path / "robot.bvh"
+    assert main(["convert", str(src), str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--drop-scales" in err and "'base'" in err
+    assert not out.exists()
+    with pytest.raises(animkit.AnimkitError, match="drop_scales=True"):
+        animkit.save(load_quiet(src), tmp_path / "x.bvh")
+    assert main(["convert", str(src), str(out), "--drop-scales"]) == 0
+    assert animkit.load(out).num_frames == 7
+
+
+def test_non_uniform_scale_above_a_rotating_joint_is_refused(tmp_path, capsys):
+    """A (1, 2, 1) scale on a joint whose descendants rotate would need a shear: refused,
+    naming the flag, rather than written wrong."""
+    from animkit.cli import main
+
+    src, doc, *_ = _robot_gltf(tmp_path / "robot.gltf")
+    doc["nodes"][1]["scale"] = [1, 2, 1]
+    src.write_text(json.dumps(doc))
+    assert main(["convert", str(src), str(tmp_path / "r.bvh")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot be baked" in err and "--drop-scales" in err

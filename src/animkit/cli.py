@@ -183,6 +183,10 @@ def cmd_convert(args: argparse.Namespace) -> int:
                 f"--rotation-order must be a permutation of XYZ, got {args.rotation_order!r}"
             )
         opts["rotation_order"] = order
+    if args.drop_scales:
+        if ext != ".bvh":
+            raise _UsageError("--drop-scales applies to BVH output")
+        opts["drop_scales"] = True
     _print_warnings(collected)
     save(motion, args.output, **opts)
     print(
@@ -440,6 +444,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_transform_options(sp)
     sp.add_argument("--fps", type=float, help="resample to this frame rate")
     sp.add_argument("--rotation-order", help="write every joint's rotation in this order, e.g. ZXY")
+    sp.add_argument(
+        "--drop-scales",
+        action="store_true",
+        help="BVH output: leave out joint scales that vary over time (BVH has no scale "
+        "channels; constant scales are baked into the offsets without this flag)",
+    )
     sp.set_defaults(func=cmd_convert)
 
     sp = sub.add_parser(

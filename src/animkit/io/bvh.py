@@ -773,12 +773,90 @@ def _format_rows(values: NDArray, precision: int) -> str:
     return "".join(row % tuple(r) for r in np.where(values == 0, 0.0, values).tolist())
 
 
+def _without_scales(motion: Motion) -> Motion:
+    return Motion(
+        motion.skeleton,
+        motion.rotations,
+        motion.root_positions,
+        motion.frame_time,
+        translations=motion.translations,
+        name=motion.name,
+    )
+
+
+_SCALE_HINT = (
+    "BVH has no scale channels; write with drop_scales=True (animkit convert --drop-scales) "
+    "to leave them out"
+)
+
+
+def bake_constant_scales(motion: Motion) -> Motion:
+    """The motion without joint scales, with scales that are constant over the frames baked
+    into the offsets, end-site offsets and translations (each joint's offset times the product
+    of its ancestors' scales, per axis). The result has the same world joint and end-site
+    positions (checked; 1e-6 of the body's size).
+
+    Raises:
+        AnimkitError: the scales vary over time, or are non-uniform where rotations below them
+            would need a shear (not expressible as offsets); the message names
+            ``drop_scales`` / ``--drop-scales``.
+    """
+    sc = motion.scales
+    if sc is None:
+        return motion
+    sk = motion.skeleton
+    spread = np.abs(sc - sc[:1]).max(axis=(0, 2)) if len(sc) else np.zeros(len(sk))
+    if np.any(spread > 1e-6 * np.maximum(1.0, np.abs(sc).max(axis=(0, 2)))):
+        j = int(np.argmax(spread))
+        raise AnimkitError(
+            f"joint scales vary over time (joint {sk.names[j]!r}: from "
+            f"{sc[:, j].min():.4g} to {sc[:, j].max():.4g}); {_SCALE_HINT}"
+        )
+    s = sc[0] if len(sc) else np.ones((len(sk), 3))
+    cum = np.ones((len(sk), 3))
+    above = np.ones((len(sk), 3))  # product of the ancestors' scales
+    for j in range(len(sk)):
+        p = int(sk.parents[j])
+        if p >= 0:
+            above[j] = cum[p]
+        cum[j] = above[j] * s[j]
+    offsets = sk.offsets * above
+    end_sites = [
+        (n, int(p), o * cum[p])
+        for n, p, o in zip(sk.end_site_names, sk.end_site_parents, sk.end_site_offsets, strict=True)
+    ]
+    new_sk = sk._rebuild(offsets=offsets, end_sites=end_sites)
+    tr = None
+    if motion.translations is not None:
+        tr = np.array(motion.translations) * above[None]
+    baked = Motion(
+        new_sk,
+        motion.rotations,
+        motion.root_positions,
+        motion.frame_time,
+        translations=tr,
+        name=motion.name,
+    )
+    if motion.num_frames:
+        want = np.concatenate([motion.joint_positions(), motion.end_site_positions()], axis=1)
+        got = np.concatenate([baked.joint_positions(), baked.end_site_positions()], axis=1)
+        size = max(1e-12, float(np.ptp(want.reshape(-1, 3), axis=0).max()))
+        err = float(np.abs(got - want).max())
+        if err > 1e-6 * size:
+            raise AnimkitError(
+                "non-uniform joint scales with rotations below them cannot be baked into "
+                f"offsets (joints would move by up to {err:.3g}); {_SCALE_HINT}"
+            )
+    return baked
+
+
 def format_bvh(
     motion: Motion,
     *,
     rotation_order: str | None = None,
     position_mode: PositionMode | None = None,
     precision: int = 10,
+    drop_scales: bool = False,
 ) -> str:
     """BVH text for a motion.
 
@@ -790,6 +868,14 @@ def format_bvh(
             read with, else ``"replace"``).
         precision: significant digits of each channel column, relative to its largest
             value (fixed decimals per column, at most 12; trailing zeros are dropped).
+        drop_scales: write a motion with joint scales (glTF) as if it had none. By default
+            scales that are constant over the frames are baked into the offsets
+            (:func:`bake_constant_scales`) and scales that vary raise an error, as BVH has no
+            scale channels.
+
+    Raises:
+        AnimkitError: the motion's joint scales vary over time (or cannot be baked exactly);
+            the message names ``drop_scales`` and ``animkit convert --drop-scales``.
     """
     if rotation_order is not None:
         from ..rotations import check_order
@@ -797,11 +883,13 @@ def format_bvh(
         check_order(rotation_order)
         if rotation_order.upper()[0] == rotation_order.upper()[2]:
             raise ValueError("BVH needs a Tait-Bryan rotation order such as 'ZXY'")
-    if motion.scales is not None and not np.allclose(motion.scales, 1.0, atol=1e-4, rtol=0):
-        raise AnimkitError(
-            "BVH has no scale channels but this motion scales joints by up to "
-            f"{np.abs(motion.scales - 1).max():.3g}"
-        )
+    if motion.scales is not None:
+        if drop_scales:
+            motion = _without_scales(motion)
+        elif np.allclose(motion.scales, 1.0, atol=1e-4, rtol=0):
+            motion = _without_scales(motion)
+        else:
+            motion = bake_constant_scales(motion)
     sk = motion.skeleton
     layout = _layout_for_writing(motion, rotation_order)
     layout, values = motion_to_channels(motion, layout, position_mode)
@@ -848,15 +936,28 @@ def write_bvh(
     rotation_order: str | None = None,
     position_mode: PositionMode | None = None,
     precision: int = 10,
+    drop_scales: bool = False,
 ) -> None:
-    """Write ``motion`` to ``path`` as BVH (atomically); see :func:`format_bvh`."""
+    """Write ``motion`` to ``path`` as BVH (atomically); see :func:`format_bvh` (constant
+    joint scales are baked into the offsets; ``drop_scales=True`` writes varying ones as if
+    there were none)."""
     if not isinstance(motion, Motion):
         raise TypeError(f"write_bvh needs a Motion, got {type(motion).__name__}")
     text = format_bvh(
-        motion, rotation_order=rotation_order, position_mode=position_mode, precision=precision
+        motion,
+        rotation_order=rotation_order,
+        position_mode=position_mode,
+        precision=precision,
+        drop_scales=drop_scales,
     )
     atomic_write_text(path, text)
 
 
 # Re-exported for users who build channel data by hand.
-__all__ += ["channel_layout", "channels_to_arrays", "motion_to_channels"]
+__all__ += [
+    "bake_constant_scales",
+    "channel_layout",
+    "channels_to_arrays",
+    "continuous_euler",
+    "motion_to_channels",
+]

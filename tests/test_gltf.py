@@ -783,12 +783,12 @@ def test_varying_joint_scales_name_the_flag(tmp_path, capsys):
 
 
 def test_non_uniform_scale_above_a_rotating_joint_is_refused(tmp_path, capsys):
-    """A (1, 2, 1) scale on a joint whose descendants rotate would need a shear: refused,
+    """A (2, 1, 1) scale on a joint whose descendants rotate would need a shear: refused,
     naming the flag, rather than written wrong."""
     from animkit.cli import main
 
     src, doc, *_ = _robot_gltf(tmp_path / "robot.gltf")
-    doc["nodes"][1]["scale"] = [1, 2, 1]
+    doc["nodes"][1]["scale"] = [2, 1, 1]  # fore turns about Y, which (1, 2, 1) would commute with
     src.write_text(json.dumps(doc))
     assert main(["convert", str(src), str(tmp_path / "r.bvh")]) == 2
     err = capsys.readouterr().err

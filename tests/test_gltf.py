@@ -793,3 +793,66 @@ def test_non_uniform_scale_above_a_rotating_joint_is_refused(tmp_path, capsys):
     assert main(["convert", str(src), str(tmp_path / "r.bvh")]) == 2
     err = capsys.readouterr().err
     assert "cannot be baked" in err and "--drop-scales" in err
+
+
+# ------------------------------------------------------------------------- load_motion
+
+
+def test_load_motion_gltf_clip_by_name_and_index(shared_data):
+    """Against three.js: the Walk clip sampled at 5 fps hits its reference times 0, .2, .4, .6."""
+    ref = json.loads(
+        (shared_data / "reference/gltf_skinning_threejs/Fox_skinned_ref.json").read_text()
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AnimkitWarning)
+        by_index = animkit.load_motion(shared_data / MODELS["Fox"], ref["clip_index"], fps=5)
+        by_name = animkit.load_motion(shared_data / MODELS["Fox"], "Walk", fps=5)
+        first = animkit.load_motion(shared_data / MODELS["Fox"])
+    assert isinstance(by_index, animkit.Motion) and by_index.name == "Walk"
+    assert first.name == "Survey" and first.fps == pytest.approx(24, rel=1e-5)
+    assert np.array_equal(by_index.joint_positions(), by_name.joint_positions())
+    names = list(by_index.skeleton.names)
+    for k, sample in enumerate(ref["samples"]):
+        assert by_index.times[k] == pytest.approx(sample["time_s"])
+        idx = [names.index(n) for n in sample["joint_names"]]
+        mats = np.asarray(sample["joint_world_matrices_colmajor"]).reshape(-1, 4, 4)
+        theirs = mats[:, 3, :3]  # column-major: the translation is the last column
+        assert np.abs(by_index.joint_positions()[k, idx] - theirs).max() < 1e-4 * 80
+
+
+def test_load_motion_errors(shared_data):
+    with pytest.raises(animkit.MotionError, match="Dance"):
+        animkit.load_motion(shared_data / MODELS["Fox"], "Dance")
+    with pytest.raises(animkit.MotionError, match="no animation 7"):
+        animkit.load_motion(shared_data / MODELS["Fox"], 7)
+    with pytest.raises(animkit.MotionError, match="one motion"):
+        animkit.load_motion(shared_data / "bvh/bvh-toolbox/walk01.bvh", "Walk")
+    with pytest.raises(animkit.MotionError, match="no animation"):
+        animkit.load_motion(shared_data / "gltf/delfem2/rig_transfer_from_bvh.glb")
+
+
+def test_load_motion_bvh_amc_builtin(shared_data):
+    bvh = animkit.load_motion(shared_data / "bvh/cmu_cgspeed_fairmotion/01_01.bvh")
+    ref = json.loads((shared_data / "reference/bvh_world_positions_blender/01_01.json").read_text())
+    names = list(bvh.skeleton.names)
+    ours = bvh.joint_positions()[ref["frames"]][:, [names.index(n) for n in ref["joints"]]]
+    assert np.abs(ours - np.asarray(ref["positions"])).max() < 1e-4 * 27
+    amc = animkit.load_motion(shared_data / "asf_amc/cmu/01_01.amc")
+    assert isinstance(amc, animkit.Motion) and amc.num_frames == 2751
+    # MANIFEST: BVH frame k's root translation equals AMC frame k (1-based) for k = 1..2751
+    assert np.abs(amc.root_positions - bvh.root_positions[1:]).max() <= 5e-5 + 1e-12
+    walk = animkit.load_motion("builtin:walk", fps=60)
+    assert isinstance(walk, animkit.Motion) and walk.fps == pytest.approx(60)
+
+
+def test_a_motion_saved_to_glb_loads_back_as_a_motion(shared_data, tmp_path):
+    """Regression: a Motion saved to .glb came back as a mesh-less Character."""
+    src = animkit.load(shared_data / "bvh/bvh-toolbox/walk01.bvh")
+    animkit.save(src, tmp_path / "walk.glb")
+    back = animkit.load_motion(tmp_path / "walk.glb")
+    assert isinstance(back, animkit.Motion)
+    assert back.skeleton.names == src.skeleton.names
+    assert back.num_frames == src.num_frames
+    assert back.frame_time == pytest.approx(src.frame_time, rel=1e-6)
+    # float32 storage: within 1e-5 of the body's height
+    assert np.abs(back.joint_positions() - src.joint_positions()).max() < 1e-5 * 180

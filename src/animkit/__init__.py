@@ -20,7 +20,7 @@ from .errors import (
     RotationError,
     SkeletonError,
 )
-from .io import load, save
+from .io import load, load_motion, save
 from .kinematics import SegmentFrames, forward_kinematics
 from .motion import KeyframeMotion, Motion, Posture, Track
 from .skeleton import EndSite, Joint, Segment, Skeleton
@@ -47,6 +47,7 @@ __all__ = [
     "Track",
     "forward_kinematics",
     "load",
+    "load_motion",
     "rotations",
     "save",
 ]

@@ -14,7 +14,7 @@ from ..errors import AnimkitError, ParseError
 from ..motion import Motion
 from .bvh import read_bvh, write_bvh
 
-__all__ = ["load", "read_bvh", "save", "write_bvh"]
+__all__ = ["load", "load_motion", "read_bvh", "save", "write_bvh"]
 
 BUILTIN_PREFIX = "builtin:"
 
@@ -74,6 +74,68 @@ def load(path: str | PathLike[str], **options: Any) -> Any:
         "animkit reads .bvh, .asf, .amc, .gltf, .glb and .obj",
         spath,
     )
+
+
+def load_motion(
+    path: str | PathLike[str],
+    clip: str | int | None = None,
+    *,
+    fps: float | None = None,
+    **options: Any,
+) -> Motion:
+    """A :class:`~animkit.Motion` from any format, whatever the file holds.
+
+    Args:
+        path: a ``.bvh``, ``.amc`` (with its ``.asf``, see :func:`load`), ``.asf`` (its rest
+            pose as one frame), ``.gltf``/``.glb`` file, or ``builtin:NAME`` (``walk``,
+            ``run``, ``idle``, ``wave``, ``jump``).
+        clip: for glTF, the animation's name or index (default: the first); for the other
+            formats, which hold one motion, ``None`` or ``0``.
+        fps: the rate keyframe clips (glTF, built-in) are sampled at; default: the keys' own
+            spacing when regular (else 30 fps); built-in motions default to 30 fps.
+        options: passed to :func:`load` (``scale``, ``up``, ``position_mode``, ``asf``...).
+
+    A motion saved to ``.glb``/``.gltf`` (:func:`save`) loads back as a motion with the same
+    joints, frame time and poses.
+
+    Raises:
+        ParseError: the file cannot be read.
+        MotionError: ``clip`` names no animation of the file, or the file has none.
+    """
+    from ..errors import MotionError
+    from ..motion import KeyframeMotion
+    from ..skinning import Character
+
+    spath = os.fspath(path)
+    if spath.startswith(BUILTIN_PREFIX) and spath[len(BUILTIN_PREFIX) :] not in (
+        "character",
+        "rigid",
+    ):
+        if fps is not None:
+            options["fps"] = fps
+        obj = load(spath, **options)
+    else:
+        obj = load(spath, **options)
+    if isinstance(obj, Character):
+        if not obj.motions:
+            raise MotionError(f"{spath}: the file has no animation")
+        key = 0 if clip is None else clip
+        try:
+            obj = obj.motion(key)
+        except IndexError:
+            raise MotionError(
+                f"{spath}: no animation {key!r}; it has {len(obj.motions)}: "
+                f"{[m.name for m in obj.motions]}"
+            ) from None
+        except MotionError as exc:
+            raise MotionError(f"{spath}: {exc}") from None
+    elif clip not in (None, 0):
+        raise MotionError(f"{spath}: the file holds one motion; clip={clip!r} names another")
+    if isinstance(obj, KeyframeMotion):
+        obj = obj.to_motion(fps)
+    if not isinstance(obj, Motion):
+        raise MotionError(f"{spath}: holds a {type(obj).__name__}, not a motion")
+    return obj
 
 
 def save(obj: Any, path: str | PathLike[str], **options: Any) -> None:

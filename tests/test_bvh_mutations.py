@@ -85,7 +85,7 @@ def _alarm(signum, frame):
 @pytest.mark.parametrize("rel", SOURCES, ids=lambda r: r.rsplit("/", 1)[-1])
 def test_mutants_load_or_raise_parse_error(shared_data, rel):
     data = (shared_data / rel).read_bytes()
-    rng = np.random.default_rng(abs(hash(rel)) % 2**32)
+    rng = np.random.default_rng(1000 + SOURCES.index(rel))  # fixed per file, every run
     outcomes = {"loaded": 0, "rejected": 0}
     old = signal.signal(signal.SIGALRM, _alarm)
     try:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -125,9 +126,43 @@ def test_subprocess_bad_file_message(tmp_path):
     )
 
 
-def test_write_failure_keeps_old_file(shared_data, tmp_path, capsys):
-    out = tmp_path / "nodir" / "x.json"
-    assert run("positions", shared_data / "bvh/fairmotion_synthetic/sinusoidal.bvh", "-o", out) == 2
+def test_write_failure_keeps_old_file(shared_data, tmp_path, capsys, monkeypatch):
+    """An old output file survives a write that fails midway (half the bytes written), and
+    no temporary file is left behind."""
+    src = shared_data / "bvh/fairmotion_synthetic/sinusoidal.bvh"
+    real_fdopen = os.fdopen
+    for name in ("x.json", "x.bvh"):
+        out = tmp_path / name
+        old = b"old bytes \x00\x01 that must survive"
+        out.write_bytes(old)
+
+        def failing_fdopen(fd, mode="r", *a, **k):
+            fh = real_fdopen(fd, mode, *a, **k)
+
+            class Half:
+                def __enter__(self):
+                    return self
+
+                def __exit__(self, *exc):
+                    fh.close()
+                    return False
+
+                def write(self, data):
+                    fh.write(data[: len(data) // 2])
+                    fh.flush()
+                    raise OSError(28, "No space left on device")
+
+            return Half()
+
+        monkeypatch.setattr("animkit.io._atomic.os.fdopen", failing_fdopen)
+        cmd = ("positions", src, "-o", out) if name.endswith(".json") else ("convert", src, out)
+        assert run(*cmd) == 2
+        monkeypatch.undo()
+        assert "No space left on device" in capsys.readouterr().err
+        assert out.read_bytes() == old
+    assert sorted(os.listdir(tmp_path)) == ["x.bvh", "x.json"]
+    # no directory: a clear error, nothing written
+    assert run("positions", src, "-o", tmp_path / "nodir" / "x.json") == 2
     assert "animkit: error:" in capsys.readouterr().err
 
 

@@ -74,10 +74,26 @@ def test_character_api(shared_data):
     batch = fox.skin(m)[0]
     assert batch.shape == (len(m), 1728, 3)
     assert np.allclose(batch[5], fox.skin(m.posture(5))[0], atol=1e-9)
-    lbs, nrm = fox.skin(m.posture(3), normals=True)[0]
+    _, nrm = fox.skin(m.posture(3), normals=True)[0]
     assert np.allclose(np.linalg.norm(nrm, axis=-1), 1.0)
-    dqs = fox.skin(m.posture(3), method="dqs")[0]
-    assert np.abs(dqs - lbs).max() < 0.1 * np.ptp(rest, axis=0).max()
+
+
+def test_dqs_matches_blender_preserve_volume(shared_data):
+    """DQS against Blender's armature modifier with Preserve Volume (CesiumMan, 3 times): to
+    1e-4 of the model's size, where Blender's own LBS of the same frames differs by 1e-2 (so
+    LBS would fail this test)."""
+    ref = json.loads(
+        (shared_data / "reference/gltf_skinning_blender_dqs/CesiumMan_dqs.json").read_text()
+    )
+    char = load_quiet(shared_data / MODELS["CesiumMan"])
+    clip = char.motions[ref["clip_index"]]
+    for k, t in enumerate(ref["times"]):
+        theirs = np.asarray(ref["meshes"][0]["positions"][k]).reshape(-1, 3)
+        size = np.ptp(theirs, axis=0).max()
+        ours = char.skin(clip.posture_at(t), method="dqs")[0]
+        assert np.abs(ours - theirs).max() < 1e-4 * size, t
+        lbs = char.skin(clip.posture_at(t))[0]
+        assert np.abs(lbs - theirs).max() > 5e-3 * size  # the reference tells the two apart
 
 
 @pytest.mark.parametrize("name", [*list(MODELS), "rig_transfer"])
@@ -291,10 +307,13 @@ def test_sparse_normalized_and_many_influences(tmp_path):
     buf += (
         np.array([3], np.uint16).tobytes() + b"\x00\x00" + np.array([2, 2, 0], np.float32).tobytes()
     )
-    # normalized ubyte weights in a second set (all zero) and a JOINTS_1
+    # normalized ubyte weights in a second set (nonzero: 51/255 = 0.2 on joint 1 of every
+    # vertex, 0 elsewhere) and a JOINTS_1 naming joint 1
     w8 = np.zeros((4, 4), np.uint8)
-    w8[:, 0] = 0
-    buf += w8.tobytes() + np.zeros((4, 4), np.uint8).tobytes()
+    w8[:, 0] = 51
+    j8 = np.zeros((4, 4), np.uint8)
+    j8[:, 0] = 1
+    buf += w8.tobytes() + j8.tobytes()
     doc["buffers"][0] = {
         "byteLength": len(buf),
         "uri": "data:application/octet-stream;base64," + base64.b64encode(bytes(buf)).decode(),
@@ -323,10 +342,19 @@ def test_sparse_normalized_and_many_influences(tmp_path):
         {"bufferView": n + 3, "componentType": 5121, "count": 4, "type": "VEC4"},
     ]
     doc["meshes"][0]["primitives"][0]["attributes"].update({"WEIGHTS_1": na, "JOINTS_1": na + 1})
-    char = read_gltf(_write(tmp_path, doc))
+    with pytest.warns(AnimkitWarning, match="renormalised"):  # 1.0 + 0.2 per vertex
+        char = read_gltf(_write(tmp_path, doc))
     sm = char.meshes[0]
     assert sm.bone_indices.shape == (4, 8)  # both sets kept
     assert np.allclose(sm.mesh.vertices[3], [2, 2, 0])
+    # decoded: set 0 gives weight 1 to joint 0 (vertices 0, 1) or joint 1 (vertices 2, 3),
+    # set 1 adds 51/255 to joint 1; renormalised by the sum 1 + 0.2
+    dense = np.zeros((4, 2))
+    for v in range(4):
+        for b, w in zip(sm.bone_indices[v], sm.bone_weights[v], strict=True):
+            dense[v, sm.joints[b]] += w
+    expected = np.array([[1.0, 0.2], [1.0, 0.2], [0.0, 1.2], [0.0, 1.2]]) / 1.2
+    assert np.allclose(dense, expected, atol=1e-12)
 
 
 @pytest.mark.parametrize(

@@ -37,7 +37,7 @@ def naive_lbs(bones, idx, w, verts):
 
 def test_lbs_matches_formula_single_and_batch():
     rng = np.random.default_rng(0)
-    for f in (1, 3, 20):  # kernel path and matrix-product path
+    for f in (1, 3, 20):  # one frame, a few, a clip (all through the compiled loop)
         bones, idx, w, verts, nrm = random_setup(rng, f=f)
         pos, n = linear_blend_skinning(bones, idx, w, verts, nrm)
         assert np.allclose(pos, naive_lbs(bones, idx, w, verts), atol=1e-10)
@@ -45,7 +45,7 @@ def test_lbs_matches_formula_single_and_batch():
         ref_n = np.einsum("fvij,vj->fvi", lin, nrm)
         ref_n /= np.linalg.norm(ref_n, axis=-1, keepdims=True)
         assert np.allclose(n, ref_n, atol=1e-10)
-    p32 = linear_blend_skinning(bones, idx, w, verts, dtype=np.float32)
+    p32 = linear_blend_skinning(bones, idx, w, verts, dtype=np.float32)  # matrix product
     assert np.allclose(p32, naive_lbs(bones, idx, w, verts), atol=1e-4)
 
 
@@ -194,3 +194,85 @@ def test_planar_batch_with_caller_buffers():
         lbs_batch_planar(
             bones, idx, w, verts, dtype=np.float32, out_positions=np.empty((2, 3, 3), np.float32)
         )
+
+
+def _dq_mul(a, b):
+    """Quaternion product (w, x, y, z), written out."""
+    w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
+    w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ],
+        axis=-1,
+    )
+
+
+def independent_dqs(bones, idx, w, verts):
+    """Kavan et al. 2007 from scratch: scipy's quaternion of each bone's rotation, dual part
+    0.5 (0, t) q, blend with signs taken against the vertex's first influence, normalise,
+    then rotate and translate."""
+    from scipy.spatial.transform import Rotation
+
+    f, b = bones.shape[:2]
+    real = Rotation.from_matrix(bones[..., :3].reshape(-1, 3, 3)).as_quat()[:, [3, 0, 1, 2]]
+    real = real.reshape(f, b, 4)
+    t = np.concatenate([np.zeros((f, b, 1)), bones[..., 3]], axis=-1)
+    dual = 0.5 * _dq_mul(t, real)
+    out = np.zeros((f, len(verts), 3))
+    for fi in range(f):
+        r = real[fi][idx]  # (V, K, 4)
+        d = dual[fi][idx]
+        sign = np.sign(np.sum(r * r[:, :1], axis=-1, keepdims=True))
+        br = np.sum(w[..., None] * sign * r, axis=1)
+        bd = np.sum(w[..., None] * sign * d, axis=1)
+        n = np.linalg.norm(br, axis=-1, keepdims=True)
+        br, bd = br / n, bd / n
+        conj = br * np.array([1.0, -1, -1, -1])
+        trans = 2.0 * _dq_mul(bd, conj)[:, 1:]
+        rot = Rotation.from_quat(br[:, [1, 2, 3, 0]])
+        out[fi] = rot.apply(verts) + trans
+    return out
+
+
+def test_dqs_matches_an_independent_dual_quaternion_blend():
+    """Regression for a test that let DQS be 10% of the model's size away from LBS."""
+    rng = np.random.default_rng(11)
+    f, b, v, k = 4, 7, 300, 4
+    axis = rng.normal(size=(f, b, 3))
+    angle = rng.uniform(-1.2, 1.2, size=(f, b, 1))  # within 70 degrees of each other's
+    q = R.quat_normalize(np.concatenate([np.cos(angle / 2), np.sin(angle / 2) * axis], -1))
+    q = q * rng.choice([-1.0, 1.0], size=(f, b, 1))  # q and -q: the same rotation
+    bones = np.concatenate([R.quat_to_matrix(q), rng.normal(size=(f, b, 3, 1))], axis=-1)
+    idx = rng.integers(0, b, (v, k))
+    w = rng.random((v, k)) + 0.05
+    w /= w.sum(axis=1, keepdims=True)
+    order = np.argsort(-w, axis=1)  # largest first, as SkinnedMesh stores them
+    idx = np.take_along_axis(idx, order, 1)
+    w = np.take_along_axis(w, order, 1)
+    verts = rng.normal(size=(v, 3))
+    ours = dual_quaternion_skinning(bones, idx, w, verts)
+    theirs = independent_dqs(bones, idx, w, verts)
+    assert np.abs(ours - theirs).max() < 1e-9
+    assert np.abs(ours - naive_lbs(bones, idx, w, verts)).max() > 1e-2  # DQS is not LBS here
+
+
+def test_character_clip_skinning_matches_the_formula(character):
+    """A whole clip (29 frames) skinned at once, against the LBS formula written out over
+    the FK world matrices and the inverse bind matrices, frame by frame."""
+    clip = character.motion("walk").to_motion(30)[:29]
+    sm = character.meshes[0]
+    ours = character.skin(clip)[0]
+    assert ours.shape == (29, sm.mesh.num_vertices, 3)
+    mats = clip.forward_kinematics().matrices  # (F, J, 4, 4)
+    bones = mats[:, sm.joints] @ sm.inverse_bind  # (F, B, 4, 4)
+    ref = naive_lbs(bones[..., :3, :], sm.bone_indices, sm.bone_weights, sm.mesh.vertices)
+    assert np.abs(ours - ref).max() < 1e-9
+    ours_n = character.skin(clip, normals=True)[0][1]
+    lin = np.einsum("vk,fvkij->fvij", sm.bone_weights, bones[:, sm.bone_indices][..., :3, :3])
+    ref_n = np.einsum("fvij,vj->fvi", lin, sm.mesh.normals)
+    ref_n /= np.linalg.norm(ref_n, axis=-1, keepdims=True)
+    assert np.abs(ours_n - ref_n).max() < 1e-9

@@ -13,9 +13,10 @@ Skinning a vertex ``v`` with influences ``(b_k, w_k)`` in a posture with world j
     LBS:  v' = sum_k w_k M_{b_k} v                    (linear blend skinning)
     DQS:  v' = DQ(normalize(sum_k +-w_k dq(M_{b_k}))) v    (dual quaternions, rigid part)
 
-The batched functions take bone matrices for any number of frames. One frame (or a few) runs a
-compiled loop; many frames run as one matrix product (:func:`lbs_batch`): the weights times
-the per-frame bone matrices, which BLAS does at a few ns per vertex-frame.
+The batched functions take bone matrices for any number of frames and run a compiled loop over
+all of them in one call (a whole clip: ``(F, B, 3, 4)`` bones give ``(F, V, 3)`` vertices).
+:func:`lbs_batch` is the alternative formulation as one dense matrix product (the weights times
+the per-frame bone matrices), used for float32 output.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ __all__ = [
 ]
 
 Method = Literal["lbs", "dqs"]
-_BATCH_FRAMES = 8  # from this many frames on, LBS runs as one matrix product
+_BATCH_FRAMES = 8  # from this many frames on, float32 LBS runs as one matrix product
 
 
 class SkinningError(AnimkitError, ValueError):
@@ -413,15 +414,22 @@ def linear_blend_skinning(
         bone_indices, bone_weights: ``(V, K)`` influences (weights summing to 1).
         vertices: ``(V, 3)`` bind-space positions.
         normals: optional ``(V, 3)`` bind-space normals; returned skinned and normalised.
-        dtype: ``np.float64``, or ``np.float32`` for the many-frame matrix-product path (about
-            4x faster there, 1e-7 relative precision).
+        dtype: ``np.float64`` (the compiled loop, all frames in one call), or ``np.float32``
+            for the matrix-product path from 8 frames on (:func:`lbs_batch`; 1e-7 relative
+            precision; faster than the loop only without normals and for few bones).
     Returns:
         ``(..., V, 3)`` positions, and normals when given.
+
+    The compiled loop costs ``K`` blended bone matrices per vertex-frame; the matrix product
+    costs all ``B`` bones (a dense ``(3F, 4B) @ (4B, V)``), so for real rigs (``B`` of 20 or
+    more, ``K`` = 4) the loop is 2-4 times faster in float64, and does not compete with other
+    processes for BLAS threads (29 frames x 17,336 vertices with normals, 2 shared cores: 63 ms
+    as a float64 matrix product, 10 ms in the loop, DQS 18 ms).
     """
     b = np.asarray(bones, dtype=np.float64)[..., :3, :]
     flat, lead = _flat(b)
     idx, w, v = _influences(bone_indices, bone_weights, vertices)
-    if flat.shape[0] >= _BATCH_FRAMES:
+    if np.dtype(dtype) != np.float64 and flat.shape[0] >= _BATCH_FRAMES:
         out = lbs_batch(flat, idx, w, v, normals, dtype=dtype)
         if normals is None:
             return out.reshape(*lead, len(v), 3)

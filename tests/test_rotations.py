@@ -269,3 +269,37 @@ def test_orthonormalize():
     o = R.matrix_orthonormalize(noisy)
     assert np.allclose(o @ np.swapaxes(o, -1, -2), np.eye(3), atol=1e-12)
     assert np.allclose(o, m, atol=5e-3)
+
+
+def test_slerp_literal_of_antipodal_pair_is_finite_and_on_a_great_circle():
+    # regression: quat_slerp(q, -q, t, shortest=False) returned NaN at t = 0.5
+    rng = np.random.default_rng(11)
+    q = R.quat_normalize(rng.normal(size=(20, 4)))
+    for t in (0.0, 0.25, 0.5, 0.75, 1.0):
+        out = R.quat_slerp(q, -q, t, shortest=False)
+        assert np.all(np.isfinite(out))
+        assert np.allclose(np.linalg.norm(out, axis=-1), 1.0)
+        # the literal path from q to -q turns the quaternion by t * pi in 4-D
+        assert np.allclose(np.abs(np.sum(out * q, axis=-1)), abs(np.cos(t * np.pi)), atol=1e-9)
+    assert np.allclose(R.quat_slerp(q, -q, 1.0, shortest=False), -q, atol=1e-9)
+    # and as a rotation it is a rotation by 2 * t * pi (scipy as the oracle of the angle)
+    out = R.quat_slerp(q, -q, 0.25, shortest=False)
+    rel = Rotation.from_quat(q[:, [1, 2, 3, 0]]).inv() * Rotation.from_quat(out[:, [1, 2, 3, 0]])
+    assert np.allclose(rel.magnitude(), np.pi / 2, atol=1e-9)
+
+
+def test_average_weights_follow_the_callers_layout_for_any_axis():
+    # regression: with axis != -2 the weights had to be given in the moved layout
+    rng = np.random.default_rng(12)
+    rv = rng.normal(scale=0.4, size=(3, 5, 3))  # 3 sets along axis 0, 5 batches
+    q = R.quat_from_rotvec(rv)  # (3, 5, 4): the set axis is 0
+    w = rng.random((3, 5)) + 0.1
+    got = R.quat_average(q, weights=w, axis=0)
+    assert got.shape == (5, 4)
+    for b in range(5):  # scipy's weighted mean (the same Markley eigenvector definition)
+        ref = Rotation.from_quat(q[:, b][:, [1, 2, 3, 0]]).mean(weights=w[:, b]).as_quat()
+        assert same_rotation(got[b], ref[[3, 0, 1, 2]], atol=1e-9)
+    with pytest.raises(R.RotationError):
+        R.quat_average(q, weights=np.zeros((3, 5)), axis=0)
+    with pytest.raises(R.RotationError):
+        R.quat_average(q, axis=-1)

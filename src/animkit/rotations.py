@@ -239,6 +239,17 @@ def quat_slerp(
     wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / safe_s)
     wb = np.where(small, t, np.sin(t * theta) / safe_s)
     out = wa * a + wb * b
+    opposite = small & (d < 0)  # only without ``shortest``: b is (nearly) -a
+    if np.any(opposite):
+        # the great circle through a and -a is not unique: go through the quaternion that is
+        # orthogonal to a in the direction of b's deviation from -a, or a fixed orthogonal one
+        perp = b - d * a
+        n = np.linalg.norm(perp, axis=-1, keepdims=True)
+        w, x, y, z = np.moveaxis(a, -1, 0)
+        fixed = np.stack([-x, w, -z, y], axis=-1)
+        perp = np.where(n > 1e-9, perp / np.where(n > 1e-9, n, 1.0), fixed)
+        ang = t * theta
+        out = np.where(opposite, np.cos(ang) * a + np.sin(ang) * perp, out)
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
@@ -290,13 +301,28 @@ def quat_average(
     q = quat_normalize(q)
     if q.ndim < 2:
         raise RotationError("quat_average needs a set of quaternions, shape (..., N, 4)")
-    q = np.moveaxis(q, axis, -2)
+    if not -q.ndim <= axis < q.ndim or axis % q.ndim == q.ndim - 1:
+        raise RotationError(
+            f"quat_average: axis {axis} is not a set axis of quaternions of shape {q.shape}"
+        )
+    axis = axis % q.ndim
     if weights is None:
         w = np.ones(q.shape[:-1])
     else:
-        w = np.broadcast_to(_float(weights), q.shape[:-1])
+        # weights are laid out like q without its component axis (the caller's layout)
+        try:
+            w = np.broadcast_to(_float(weights), q.shape[:-1])
+        except ValueError:
+            raise RotationError(
+                f"quat_average weights of shape {np.shape(weights)} do not match the "
+                f"quaternions' shape {q.shape[:-1]}"
+            ) from None
         if np.any(w < 0) or not np.all(np.isfinite(w)):
             raise RotationError("quat_average weights must be finite and non-negative")
+    q = np.moveaxis(q, axis, -2)
+    w = np.moveaxis(w, axis, -1)
+    if np.any(np.sum(w, axis=-1) <= 0):
+        raise RotationError("quat_average weights must not all be zero")
     m = np.einsum("...n,...ni,...nj->...ij", w, q, q)
     _, vecs = np.linalg.eigh(m)
     return quat_canonical(vecs[..., :, -1])

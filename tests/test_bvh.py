@@ -354,9 +354,9 @@ def test_missing_file_is_parse_error(tmp_path):
 def test_scale_and_up_conversion():
     m = bvhio.parse_bvh(SIMPLE)
     p = m.joint_positions()
-    s = m.converted(scale=0.01)
+    s = animkit.editing.convert(m, scale=0.01)
     assert np.allclose(s.joint_positions(), 0.01 * p)
-    z = m.converted(up="z")  # treat the file as Z-up: its +Z becomes +Y
+    z = animkit.editing.convert(m, up="z")  # treat the file as Z-up: its +Z becomes +Y
     conv = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
     assert np.allclose(z.joint_positions(), p @ conv.T)
     assert np.allclose(z.end_site_positions(), m.end_site_positions() @ conv.T)

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 import animkit
 from animkit import Motion, Posture, kinematics
 from animkit import rotations as R
-from animkit.data import load_default
+from animkit.data import humanoid_skeleton, load_default
 
 
 def numpy_fk(skeleton, rot, root, trans=None):
@@ -119,3 +120,51 @@ def test_posture_api(walk):
     assert np.allclose(rest.joint_positions(), walk.skeleton.rest_positions())
     assert isinstance(animkit.forward_kinematics(walk), kinematics.SegmentFrames)
     assert isinstance(Motion, type)
+
+
+def test_fk_into_caller_buffers_and_subtree_restart(shared_data):
+    from animkit.kinematics import (
+        forward_kinematics_arrays,
+        forward_kinematics_into,
+        forward_kinematics_recursive,
+        frames_buffer,
+    )
+
+    m = animkit.load(shared_data / "bvh/cmu_cgspeed_fairmotion/01_01.bvh")[::50]
+    sk = m.skeleton
+    out = frames_buffer(sk, (len(m),))
+    got = forward_kinematics_into(sk, m.rotations, m.root_positions, out=out)
+    assert got is out
+    full = forward_kinematics_arrays(sk, m.rotations, m.root_positions)
+    assert np.array_equal(out.positions, full.positions)
+    # change the rotations of one arm, restart FK from the shoulder only
+    arm = sk.index("LeftArm")
+    rng = np.random.default_rng(5)
+    rot = np.array(m.rotations)
+    for j in (arm, *sk.descendants(arm)):
+        rot[:, j] = R.quat_normalize(rng.normal(size=(len(m), 4)))
+    before = np.array(out.positions)
+    forward_kinematics_into(sk, rot, m.root_positions, out=out, start="LeftArm")
+    ref = forward_kinematics_recursive(animkit.Posture(sk, rot[3], m.root_positions[3]))
+    assert np.allclose(out.positions[3], ref.positions, atol=1e-9)
+    assert np.allclose(out.rotations[3], ref.rotations, atol=1e-12)
+    outside = np.setdiff1d(np.arange(len(sk)), (arm, *sk.descendants(arm)))
+    assert np.array_equal(out.positions[:, outside], before[:, outside])
+    with pytest.raises(animkit.MotionError, match=r"out\.positions"):
+        bad = animkit.SegmentFrames(out.rotations, np.empty((len(m), len(sk), 3), np.float32))
+        forward_kinematics_into(sk, rot, m.root_positions, out=bad)
+
+
+def test_local_rotations_inverts_world_rotations():
+    from animkit.kinematics import forward_kinematics_arrays, local_rotations, world_rotations
+
+    sk = humanoid_skeleton()
+    rng = np.random.default_rng(6)
+    q = R.quat_normalize(rng.normal(size=(7, len(sk), 4)))
+    w = world_rotations(sk, q)
+    # oracle: the rotation part of FK (matrices), compared through scipy
+    mats = forward_kinematics_arrays(sk, q, np.zeros((7, 3))).rotations
+    ref = Rotation.from_matrix(mats.reshape(-1, 3, 3)).as_quat()[:, [3, 0, 1, 2]]
+    assert np.allclose(np.abs(np.sum(w.reshape(-1, 4) * ref, -1)), 1, atol=1e-9)
+    back = local_rotations(sk, w)
+    assert np.allclose(np.abs(np.sum(back * q, -1)), 1, atol=1e-9)

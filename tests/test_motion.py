@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation, Slerp
 
 import animkit
-from animkit import AnimkitWarning, KeyframeMotion, Motion, MotionError
+from animkit import KeyframeMotion, Motion, MotionError
 from animkit import rotations as R
 from animkit.data import humanoid_skeleton, load_default
 
@@ -61,8 +62,8 @@ def test_sampling_interpolates_between_frames(walk):
     p = walk.posture_at(t)
     a, b = walk.posture(5), walk.posture(6)
     assert np.allclose(p.root_position, 0.5 * (a.root_position + b.root_position))
-    mid = R.quat_slerp(a.rotations, b.rotations, 0.5)
-    assert np.allclose(np.abs(np.sum(p.rotations * mid, -1)), 1)
+    mid = [_scipy_slerp(walk.times[5:7], walk.rotations[5:7, j], t) for j in range(21)]
+    assert _same_rot(p.rotations, np.array(mid))
     # exact at frames
     assert np.allclose(walk.posture_at(7 * walk.frame_time).rotations, walk.rotations[7])
     # clamp and loop
@@ -78,7 +79,7 @@ def test_sampling_interpolates_between_frames(walk):
         walk.posture_at(0.0, mode="bounce")
 
 
-def test_slicing_resampling_concatenation(walk):
+def test_slicing_and_resampling(walk):
     part = walk[10:40:2]
     assert isinstance(part, Motion) and len(part) == 15
     assert part.frame_time == pytest.approx(2 * walk.frame_time)
@@ -88,49 +89,69 @@ def test_slicing_resampling_concatenation(walk):
     assert r.frame_time == pytest.approx(1 / 120)
     assert r.duration == pytest.approx(walk.duration)
     assert np.allclose(r.rotations[::4], walk.rotations, atol=1e-9)
-    both = Motion.concatenate([walk[:10], walk[10:]])
-    assert np.allclose(both.rotations, walk.rotations)
-    with pytest.raises(MotionError, match="frame times"):
-        Motion.concatenate([walk, r])
-    other = animkit.load("builtin:idle")
-    with pytest.raises(MotionError, match="skeleton"):
-        Motion.concatenate([walk, other.replace(skeleton=other.skeleton.scaled(2))])
 
 
-def test_mirror(walk):
-    m = walk.mirror()
-    p = walk.joint_positions()
-    q = m.joint_positions()
-    perm = walk.skeleton.mirror_indices()
-    assert np.allclose(q[:, perm] * [-1, 1, 1], p, atol=1e-12)
-    assert np.allclose(m.mirror().rotations, walk.rotations)
+def _scipy_slerp(times, quats, t):
+    """Independent oracle: scipy's Slerp over frames (w x y z in, w x y z out)."""
+    s = Slerp(times, Rotation.from_quat(np.asarray(quats)[:, [1, 2, 3, 0]]))
+    return s(np.clip(t, times[0], times[-1])).as_quat()[..., [3, 0, 1, 2]]
 
 
-def test_mirror_warns_on_asymmetric_skeleton(walk):
-    sk = walk.skeleton
-    off = np.array(sk.offsets)
-    off[sk.index("left_thigh")] += [0.05, 0, 0]
-    bent = walk.replace(skeleton=animkit.Skeleton(sk.names, sk.parents, off))
-    with pytest.warns(AnimkitWarning, match="symmetric"):
-        bent.mirror()
+def _same_rot(a, b, atol=1e-9):
+    return np.allclose(np.abs(np.sum(np.asarray(a) * np.asarray(b), axis=-1)), 1.0, atol=atol)
 
 
-def test_root_trajectory_and_facing(walk, data):
-    traj = walk.root_trajectory()
-    assert np.allclose(traj[:, 1], 0)
-    assert traj[-1, 2] > 2.0  # walks forward along +Z
-    assert np.allclose(walk.forward_axis(), [0, 0, 1])
-    face = walk.facing_directions()
-    assert np.allclose(np.linalg.norm(face, axis=-1), 1)
-    assert np.all(face[:, 2] > 0.98)
-    # a motion turned 90 degrees about Y faces +X
-    turn = R.quat_from_axis_angle([0, 1, 0], np.pi / 2)
-    rot = np.array(walk.rotations)
-    rot[:, 0] = R.quat_mul(turn, rot[:, 0])
-    turned = walk.replace(rotations=rot)
-    assert np.all(turned.facing_directions()[:, 0] > 0.98)
-    yaw = turned.facing_rotations()
-    assert np.allclose(R.quat_apply(yaw, [0, 0, 1]), turned.facing_directions(), atol=1e-9)
+def test_motion_sampling_matches_scipy_slerp(walk):
+    rng = np.random.default_rng(21)
+    t = rng.uniform(-0.2, walk.duration + 0.2, 50)
+    arr = walk.sample_arrays(t)
+    for j in (0, 3, 7, 15):
+        ref = _scipy_slerp(walk.times, walk.rotations[:, j], t)
+        assert _same_rot(arr.rotations[:, j], ref)
+    ref_root = np.stack(
+        [np.interp(t, walk.times, walk.root_positions[:, k]) for k in range(3)], axis=-1
+    )
+    assert np.allclose(arr.root_positions, ref_root)
+    # loop: period = duration (the clip's rule)
+    lt = walk.sample_arrays(t + 3 * walk.duration, mode="loop")
+    assert _same_rot(lt.rotations, walk.sample_arrays(np.mod(t, walk.duration)).rotations)
+
+
+def test_resample_keeps_every_frame_and_the_duration(shared_data):
+    # regression: resample dropped the last frame (2751 of 2752; 717 -> 716)
+    m = animkit.load(shared_data / "bvh/cmu_cgspeed_fairmotion/01_01.bvh")
+    assert m.num_frames == 2752
+    r = m.resample(120)  # the file's own rate (Frame Time .0083333)
+    assert r.num_frames == 2752
+    assert np.array_equal(r.rotations, m.rotations)
+    for fps in (24, 30, 50, 60, 119, 121, 240):
+        r = m.resample(fps)
+        assert abs(r.duration - m.duration) <= 0.5 / fps + 1e-12, fps
+    sk = humanoid_skeleton()
+    q = R.quat_identity((717, len(sk)))
+    m30 = Motion(sk, q, np.zeros((717, 3)), 1 / 30)
+    assert m30.resample(30).num_frames == 717
+
+
+def test_to_motion_keeps_the_last_key_with_float32_times():
+    # regression: key times 0..31/30 in float32 gave 31 of 32 frames
+    sk = humanoid_skeleton()
+    t = (np.arange(32) / 30).astype(np.float32)
+    q = R.quat_from_axis_angle([1, 0, 0], np.linspace(0, 1, 32))
+    km = KeyframeMotion.from_tracks(sk, {"spine": (t, q)})
+    m = km.to_motion(30)
+    assert m.num_frames == 32
+    assert _same_rot(m.rotations[-1, sk.index("spine")], q[-1], atol=1e-6)
+
+
+def test_sample_rejects_uneven_times(walk):
+    # regression: uneven times were labelled as if evenly spaced
+    with pytest.raises(MotionError, match="evenly spaced"):
+        walk.sample([0.0, 0.1, 0.5])
+    even = walk.sample([0.1, 0.2, 0.3])
+    assert even.frame_time == pytest.approx(0.1)
+    arr = walk.sample_arrays([0.0, 0.1, 0.5])  # uneven times: arrays, no frame interval
+    assert arr.rotations.shape == (3, len(walk.skeleton), 4)
 
 
 def test_keyframe_motion(data):
@@ -145,8 +166,8 @@ def test_keyframe_motion(data):
     # exactly the key at key times, slerp in between
     t0, t1 = arm.times[3], arm.times[4]
     p = km.posture_at(0.5 * (t0 + t1))
-    mid = R.quat_slerp(arm.values[3], arm.values[4], 0.5)
-    assert np.allclose(np.abs(np.sum(p.rotations[sk.index("right_forearm")] * mid)), 1)
+    mid = _scipy_slerp(arm.times, arm.values, 0.5 * (t0 + t1))
+    assert _same_rot(p.rotations[sk.index("right_forearm")], mid)
     assert np.allclose(
         np.abs(np.sum(km.posture_at(t1).rotations[sk.index("right_forearm")] * arm.values[4])), 1
     )

@@ -11,7 +11,9 @@ leading dimensions.
 
 from __future__ import annotations
 
-from . import rotations
+from . import body, editing, rotations, trajectory
+from .action import Action
+from .clip import Clip, PoseArrays
 from .errors import (
     AnimkitError,
     AnimkitWarning,
@@ -28,14 +30,17 @@ from .skeleton import EndSite, Joint, Segment, Skeleton
 __version__ = "0.1.0"
 
 __all__ = [
+    "Action",
     "AnimkitError",
     "AnimkitWarning",
+    "Clip",
     "EndSite",
     "Joint",
     "KeyframeMotion",
     "Motion",
     "MotionError",
     "ParseError",
+    "PoseArrays",
     "Posture",
     "RotationError",
     "Segment",
@@ -43,8 +48,11 @@ __all__ = [
     "Skeleton",
     "SkeletonError",
     "Track",
+    "body",
+    "editing",
     "forward_kinematics",
     "load",
     "rotations",
     "save",
+    "trajectory",
 ]

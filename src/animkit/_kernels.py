@@ -247,13 +247,14 @@ def fk_positions(rot, root_pos, trans, use_trans, offsets, parents, out):
 
 
 @njit(cache=True, nogil=True)
-def fk_frames(rot, root_pos, trans, use_trans, offsets, parents, out_r, out_p):
-    """World segment frames: out_r (F, J, 3, 3) rotation matrices, out_p (F, J, 3) origins.
-    Arguments as for :func:`fk_positions`."""
+def fk_frames(rot, root_pos, trans, use_trans, offsets, parents, joints, out_r, out_p):
+    """World segment frames: out_r (F, J, 3, 3) rotation matrices, out_p (F, J, 3) origins,
+    computed for the joints listed in ``joints`` (in parent-before-child order; all joints,
+    or one sub-tree whose parent's frame is already in the outputs). Other arguments as for
+    :func:`fk_positions`."""
     nf = rot.shape[0]
-    nj = rot.shape[1]
     for f in range(nf):
-        for j in range(nj):
+        for j in joints:
             w = rot[f, j, 0]
             x = rot[f, j, 1]
             y = rot[f, j, 2]

@@ -21,6 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import __version__
+from .editing import convert
 from .errors import AnimkitError
 from .io import load, save
 from .io._atomic import atomic_write_bytes, atomic_write_text
@@ -91,7 +92,7 @@ def _convert_options(motion: Motion, args: argparse.Namespace) -> Motion:
     up = getattr(args, "up", None)
     if scale is not None and not (np.isfinite(scale) and scale > 0):
         raise _UsageError(f"--scale must be a positive number, got {scale}")
-    motion = motion.converted(scale=scale, up=up)
+    motion = convert(motion, scale=scale, up=up)
     fps = getattr(args, "fps", None)
     if fps is not None:
         if not (np.isfinite(fps) and fps > 0):

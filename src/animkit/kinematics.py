@@ -37,9 +37,13 @@ __all__ = [
     "end_site_positions",
     "forward_kinematics",
     "forward_kinematics_arrays",
+    "forward_kinematics_into",
     "forward_kinematics_recursive",
+    "frames_buffer",
     "joint_positions_arrays",
     "joint_velocities",
+    "local_rotations",
+    "world_rotations",
 ]
 
 
@@ -163,8 +167,103 @@ def forward_kinematics_arrays(
         )
     out_r = np.empty((n, j, 3, 3))
     out_p = np.empty((n, j, 3))
-    _kernels.fk_frames(rot, rp, tr, use, skeleton.offsets, skeleton.parents, out_r, out_p)
+    _kernels.fk_frames(
+        rot, rp, tr, use, skeleton.offsets, skeleton.parents, np.arange(j), out_r, out_p
+    )
     return SegmentFrames(out_r.reshape(*lead, j, 3, 3), out_p.reshape(*lead, j, 3))
+
+
+def forward_kinematics_into(
+    skeleton: Skeleton,
+    rotations: ArrayLike,
+    root_positions: ArrayLike,
+    translations: ArrayLike | None = None,
+    *,
+    out: SegmentFrames,
+    start: str | int | None = None,
+) -> SegmentFrames:
+    """Forward kinematics as a job over caller-owned buffers (ozz's local-to-model job).
+
+    Writes the world frames into ``out.rotations`` ``(..., J, 3, 3)`` and ``out.positions``
+    ``(..., J, 3)`` (C-contiguous float64 arrays the caller allocated, e.g. with
+    :func:`frames_buffer`) and returns ``out``. Nothing else is allocated for them, so an
+    IK loop can call it every iteration.
+
+    With ``start`` (a joint name or index) only that joint and the joints below it are
+    recomputed, from the frame of its parent already in ``out``: after an IK step changes
+    the joints of one chain, only that sub-tree is updated. The result equals a full
+    recomputation (tests check this).
+
+    Arguments as :func:`forward_kinematics_arrays` (no joint scales here).
+    """
+    rot, rp, tr, use, lead, _ = _prepare(skeleton, rotations, root_positions, translations)
+    n, j = rot.shape[:2]
+    r_out, p_out = out.rotations, out.positions
+    for arr, tail, what in ((r_out, (j, 3, 3), "rotations"), (p_out, (j, 3), "positions")):
+        if (
+            not isinstance(arr, np.ndarray)
+            or arr.dtype != np.float64
+            or not arr.flags.c_contiguous
+            or not arr.flags.writeable
+            or arr.shape != (*lead, *tail)
+        ):
+            raise MotionError(
+                f"out.{what} must be a writeable C-contiguous float64 array of shape "
+                f"{(*lead, *tail)}, got {getattr(arr, 'shape', None)}"
+            )
+    if start is None:
+        joints = np.arange(j)
+    else:
+        s = skeleton.index(start)
+        joints = np.array((s, *skeleton.descendants(s)), dtype=np.int64)
+    _kernels.fk_frames(
+        rot,
+        rp,
+        tr,
+        use,
+        skeleton.offsets,
+        skeleton.parents,
+        joints,
+        r_out.reshape(n, j, 3, 3),
+        p_out.reshape(n, j, 3),
+    )
+    return out
+
+
+def frames_buffer(skeleton: Skeleton, shape: tuple[int, ...] = ()) -> SegmentFrames:
+    """Uninitialised output buffers for :func:`forward_kinematics_into`: rotations
+    ``(*shape, J, 3, 3)`` and positions ``(*shape, J, 3)``."""
+    j = len(skeleton)
+    return SegmentFrames(np.empty((*shape, j, 3, 3)), np.empty((*shape, j, 3)))
+
+
+def local_rotations(skeleton: Skeleton, world_rotations: ArrayLike) -> NDArray[np.float64]:
+    """Inverse forward kinematics of orientations: ``(..., J, 4)`` local joint rotations from
+    world segment orientations ``(..., J, 4)`` (unit quaternions, w x y z), the inverse of the
+    rotation part of FK: ``q_j = conj(W_parent) * W_j`` (roots: ``q_j = W_j``)."""
+    w = np.asarray(world_rotations, dtype=np.float64)
+    j = len(skeleton)
+    if w.ndim < 2 or w.shape[-2:] != (j, 4):
+        raise MotionError(f"world_rotations must have shape (..., {j}, 4), got {w.shape}")
+    par = skeleton.parents
+    has = par >= 0
+    out = np.array(w)
+    out[..., has, :] = quat_mul(quat_conjugate(w[..., par[has], :]), w[..., has, :])
+    return out
+
+
+def world_rotations(skeleton: Skeleton, local: ArrayLike) -> NDArray[np.float64]:
+    """``(..., J, 4)`` world segment orientations from local joint rotations ``(..., J, 4)``
+    (the rotation part of forward kinematics, as quaternions)."""
+    q = np.asarray(local, dtype=np.float64)
+    j = len(skeleton)
+    if q.ndim < 2 or q.shape[-2:] != (j, 4):
+        raise MotionError(f"local rotations must have shape (..., {j}, 4), got {q.shape}")
+    out = np.array(q)
+    for i, p in enumerate(skeleton.parents):  # parents come before children
+        if p >= 0:
+            out[..., i, :] = quat_mul(out[..., p, :], q[..., i, :])
+    return out
 
 
 def joint_positions_arrays(

@@ -23,8 +23,7 @@ Operations return new objects; nothing modifies its input.
 
 from __future__ import annotations
 
-import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -32,35 +31,23 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import kinematics
-from .errors import AnimkitWarning, MotionError
+from ._arrays import frozen
+from .clip import PoseArrays, SampleMode, locate, posture_from_arrays, wrap_times
+from .errors import MotionError
 from .rotations import (
-    quat_between,
     quat_identity,
-    quat_mul,
     quat_slerp,
     quat_unroll,
 )
 from .skeleton import Skeleton
 
-__all__ = ["KeyframeMotion", "Motion", "Posture", "SampleMode", "Track", "up_axis_matrix"]
-
-SampleMode = Literal["clamp", "loop"]
+__all__ = ["KeyframeMotion", "Motion", "Posture", "SampleMode", "Track"]
 
 _UP = 1  # animkit is Y-up
 
 
 def _frozen(a: ArrayLike, shape: tuple[int, ...], what: str, copy: bool = True) -> NDArray:
-    try:
-        arr = np.array(a, dtype=np.float64, copy=copy) if copy else np.asarray(a, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise MotionError(f"{what}: not a numeric array ({exc})") from None
-    if arr.shape != shape:
-        raise MotionError(f"{what} must have shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr))[0]
-        raise MotionError(f"{what} has a non-finite value at index {tuple(int(i) for i in bad)}")
-    arr.setflags(write=False)
-    return arr
+    return frozen(a, shape, what, error=MotionError, copy=copy)
 
 
 def _unit_quats(a: ArrayLike, shape: tuple[int, ...], what: str) -> NDArray:
@@ -73,11 +60,6 @@ def _unit_quats(a: ArrayLike, shape: tuple[int, ...], what: str) -> NDArray:
         arr = arr / n[..., None]
         arr.setflags(write=False)
     return arr
-
-
-def _check_mode(mode: str) -> None:
-    if mode not in ("clamp", "loop"):
-        raise MotionError(f"mode must be 'clamp' or 'loop', got {mode!r}")
 
 
 class Posture:
@@ -124,10 +106,6 @@ class Posture:
     @property
     def rotations(self) -> NDArray[np.float64]:
         """``(J, 4)`` local rotations, root orientation first."""
-        return self._rotations
-
-    @property
-    def joint_rotations(self) -> NDArray[np.float64]:
         return self._rotations
 
     @property
@@ -313,6 +291,11 @@ class Motion:
         return self._frame_time
 
     @property
+    def start_time(self) -> float:
+        """Time of frame 0: always 0 seconds (the clip protocol's start)."""
+        return 0.0
+
+    @property
     def fps(self) -> float:
         return 1.0 / self._frame_time
 
@@ -406,37 +389,14 @@ class Motion:
         sc = None if self._scales is None else self._scales[frame]
         return Posture(self._skeleton, self._rotations[frame], self._root_positions[frame], tr, sc)
 
-    def _frame_coordinates(self, times: NDArray, mode: str) -> tuple[NDArray, NDArray, NDArray]:
-        _check_mode(mode)
-        f = self.num_frames
-        if f == 0:
+    def sample_arrays(self, times: ArrayLike, mode: SampleMode = "clamp") -> PoseArrays:
+        """Poses at ``times`` (seconds, any shape ``(T,)``) as :class:`~animkit.clip.PoseArrays`:
+        rotations slerped between the neighbouring frames, positions interpolated linearly.
+        ``mode="loop"`` wraps time with period :attr:`duration` (the clip protocol's rule)."""
+        t = wrap_times(times, 0.0, self.duration, mode)
+        if self.num_frames == 0:
             raise MotionError("cannot sample a motion with no frames")
-        if not np.all(np.isfinite(times)):
-            raise MotionError("sample times must be finite")
-        if f == 1:
-            z = np.zeros(times.shape, dtype=np.int64)
-            return z, z, np.zeros(times.shape)
-        u = times / self._frame_time
-        if mode == "loop":
-            u = np.mod(u, f - 1)
-        u = np.clip(u, 0.0, f - 1)
-        i0 = np.minimum(np.floor(u).astype(np.int64), f - 2)
-        return i0, i0 + 1, u - i0
-
-    def sample(self, times: ArrayLike, mode: SampleMode = "clamp") -> Motion:
-        """A motion whose frames are this one sampled at ``times`` (seconds, ``(T,)``); its
-        frame time is the mean spacing of ``times`` (or this motion's for a single time)."""
-        t = np.atleast_1d(np.asarray(times, dtype=np.float64))
-        rot, root, tr, sc = self._sample_arrays(t, mode)
-        ft = float(np.mean(np.diff(t))) if t.size > 1 else self._frame_time
-        if not ft > 0:
-            ft = self._frame_time
-        return Motion(self._skeleton, rot, root, ft, translations=tr, scales=sc, name=self._name)
-
-    def _sample_arrays(
-        self, t: NDArray, mode: str
-    ) -> tuple[NDArray, NDArray, NDArray | None, NDArray | None]:
-        i0, i1, a = self._frame_coordinates(t, mode)
+        i0, i1, a = locate(self.times, t)
         rot = quat_slerp(self._rotations[i0], self._rotations[i1], a[..., None])
         root = self._root_positions[i0] + a[..., None] * (
             self._root_positions[i1] - self._root_positions[i0]
@@ -449,24 +409,35 @@ class Motion:
         sc = None
         if self._scales is not None:
             sc = self._scales[i0] + a[..., None, None] * (self._scales[i1] - self._scales[i0])
-        return rot, root, tr, sc
+        return PoseArrays(rot, root, tr, sc)
+
+    def sample(self, times: ArrayLike, mode: SampleMode = "clamp") -> Motion:
+        """A motion whose frames are this one sampled at ``times`` (seconds, ``(T,)``, evenly
+        spaced: a Motion has one frame interval). Its frame time is their spacing (this
+        motion's for a single time). For uneven times use :meth:`sample_arrays`."""
+        t = np.atleast_1d(np.asarray(times, dtype=np.float64))
+        ft = self._frame_time
+        if t.size > 1:
+            d = np.diff(t)
+            ft = float((t[-1] - t[0]) / (t.size - 1))
+            if not ft > 0 or not np.allclose(d, ft, rtol=1e-6, atol=1e-9 * max(ft, 1e-300)):
+                raise MotionError(
+                    "sample(times): times must be increasing and evenly spaced (a Motion has "
+                    "one frame interval); use sample_arrays(times) for uneven times"
+                )
+        rot, root, tr, sc = self.sample_arrays(t, mode)
+        return Motion(self._skeleton, rot, root, ft, translations=tr, scales=sc, name=self._name)
 
     def posture_at(self, t: float, mode: SampleMode = "clamp") -> Posture:
         """The posture at time ``t`` seconds, interpolated between frames."""
-        rot, root, tr, sc = self._sample_arrays(np.array([float(t)]), mode)
-        return Posture(
-            self._skeleton,
-            rot[0],
-            root[0],
-            None if tr is None else tr[0],
-            None if sc is None else sc[0],
-        )
+        return posture_from_arrays(self._skeleton, self.sample_arrays([float(t)], mode))
 
     # ---------------------------------------------------------------- editing
 
     def __getitem__(self, index: slice | int) -> Motion | Posture:
         """``motion[i]`` is a :class:`Posture`; ``motion[a:b:s]`` a motion of those frames
-        (frame time multiplied by the step)."""
+        (frame time multiplied by the step); ``motion[[i, j, ...]]`` (a 1-D integer array) the
+        frames picked (frame time kept: for per-frame work such as FK, not for playback)."""
         if isinstance(index, slice):
             start, stop, step = index.indices(self.num_frames)
             if step <= 0:
@@ -485,149 +456,36 @@ class Motion:
             )
         if isinstance(index, (int, np.integer)):
             return self.posture(int(index))
-        raise TypeError("motion indices must be integers or slices")
+        idx = np.asarray(index)
+        if idx.ndim == 1 and idx.dtype.kind in "iu":
+            f = self.num_frames
+            if idx.size and (idx.min() < -f or idx.max() >= f):
+                raise MotionError(f"frame index out of range for a motion of {f} frames")
+            return Motion(
+                self._skeleton,
+                self._rotations[idx],
+                self._root_positions[idx],
+                self._frame_time,
+                translations=None if self._translations is None else self._translations[idx],
+                scales=None if self._scales is None else self._scales[idx],
+                name=self._name,
+            )
+        raise TypeError("motion indices must be integers, slices or 1-D integer arrays")
 
     def resample(self, fps: float) -> Motion:
-        """The same motion at another frame rate (frames per second), spanning the same
-        duration; new frames are interpolated."""
+        """The same motion at another frame rate (frames per second). The new frames span the
+        duration to within half a new frame (``round(duration * fps) + 1`` frames); new frames
+        are interpolated. At the motion's own rate (to the precision files write frame times
+        in, 1e-4) every frame is kept as it is."""
         fps = float(fps)
         if not np.isfinite(fps) or fps <= 0:
             raise MotionError(f"fps must be positive, got {fps}")
         dt = 1.0 / fps
-        n = int(np.floor(self.duration / dt + 1e-9)) + 1
-        rot, root, tr, sc = self._sample_arrays(np.arange(n) * dt, "clamp")
+        if abs(self._frame_time * fps - 1.0) < 1e-4:
+            return self.replace(frame_time=dt)
+        n = _frame_count(self.duration, dt)
+        rot, root, tr, sc = self.sample_arrays(np.arange(n) * dt, "clamp")
         return Motion(self._skeleton, rot, root, dt, translations=tr, scales=sc, name=self._name)
-
-    @staticmethod
-    def concatenate(motions: Sequence[Motion], name: str | None = None) -> Motion:
-        """Frames of ``motions`` one after the other (no alignment; see the connection and
-        transition operations for that). All must share the skeleton and the frame time."""
-        motions = list(motions)
-        if not motions:
-            raise MotionError("concatenate needs at least one motion")
-        first = motions[0]
-        for m in motions[1:]:
-            if not (m.skeleton is first.skeleton or m.skeleton.is_equivalent(first.skeleton)):
-                raise MotionError(
-                    f"cannot concatenate motions of different skeletons ({m.skeleton!r} vs "
-                    f"{first.skeleton!r})"
-                )
-            if abs(m.frame_time - first.frame_time) > 1e-9 * first.frame_time:
-                raise MotionError(
-                    f"cannot concatenate motions with frame times {first.frame_time} and "
-                    f"{m.frame_time}; resample one first"
-                )
-        tr = None
-        if any(m.translations is not None for m in motions):
-            tr = np.concatenate([m.local_translations() for m in motions])
-        sc = None
-        if any(m.scales is not None for m in motions):
-            sc = np.concatenate([m.local_scales() for m in motions])
-        return Motion(
-            first.skeleton,
-            np.concatenate([m.rotations for m in motions]),
-            np.concatenate([m.root_positions for m in motions]),
-            first.frame_time,
-            translations=tr,
-            scales=sc,
-            name=first.name if name is None else name,
-        )
-
-    def mirror(self, axis: str = "x", pairs: ArrayLike | None = None) -> Motion:
-        """The left/right mirror image: reflected across the plane through the origin normal
-        to ``axis`` (``"x"`` for a Y-up character that faces +Z), with left and right joints
-        swapped (``pairs``: ``(J,)`` counterpart index, default from the names).
-
-        Local rotations are mirrored as ``q = (w, v) -> (w, -M v)`` with ``M`` the reflection;
-        this is exact when the skeleton is itself symmetric (a joint's offset is the mirror of
-        its counterpart's). A warning is given when it is not.
-        """
-        a = "xyz".index(axis.lower()) if isinstance(axis, str) and axis.lower() in "xyz" else None
-        if a is None or len(axis) != 1:
-            raise MotionError(f"mirror axis must be 'x', 'y' or 'z', got {axis!r}")
-        sk = self._skeleton
-        perm = sk.mirror_indices() if pairs is None else np.asarray(pairs, dtype=np.int64)
-        if perm.shape != (len(sk),) or not np.array_equal(np.sort(perm), np.arange(len(sk))):
-            raise MotionError("mirror pairs must be a permutation of the joint indices")
-        m = np.ones(3)
-        m[a] = -1.0
-        off = sk.offsets
-        err = np.abs(off[perm][1:] * m - off[1:]).max() if len(sk) > 1 else 0.0
-        if err > 1e-3 * max(sk.height(), 1e-12):
-            warnings.warn(
-                f"mirror: skeleton {sk.name!r} is not left/right symmetric about the {axis} "
-                f"plane (offsets differ by up to {err:.4g}); the mirrored motion is approximate",
-                AnimkitWarning,
-                stacklevel=2,
-            )
-        qm = np.concatenate([[1.0], -m])  # (w, -M v)
-        rot = self._rotations[:, perm] * qm
-        root = self._root_positions * m
-        tr = None if self._translations is None else self._translations[:, perm] * m
-        sc = None if self._scales is None else self._scales[:, perm]
-        return Motion(sk, rot, root, self._frame_time, translations=tr, scales=sc, name=self._name)
-
-    def scaled(self, factor: float) -> Motion:
-        """Every length (offsets, root positions, translations) multiplied by ``factor``."""
-        sk = self._skeleton.scaled(factor)
-        f = float(factor)
-        tr = None if self._translations is None else self._translations * f
-        return Motion(
-            sk,
-            self._rotations,
-            self._root_positions * f,
-            self._frame_time,
-            translations=tr,
-            scales=self._scales,
-            name=self._name,
-        )
-
-    def transformed(self, matrix: ArrayLike) -> Motion:
-        """The motion expressed in other axes: a change of basis by the rotation ``matrix``
-        ``(3, 3)`` applied to offsets, positions and (by conjugation) every local rotation, so
-        that world positions become ``matrix @ x`` and the rest pose turns with them."""
-        from .rotations import matrix_to_quat, quat_conjugate
-
-        m = np.asarray(matrix, dtype=np.float64)
-        if (
-            m.shape != (3, 3)
-            or not np.allclose(m @ m.T, np.eye(3), atol=1e-9)
-            or np.linalg.det(m) < 0
-        ):
-            raise MotionError("transformed() needs a proper rotation matrix (3, 3)")
-        q = matrix_to_quat(m)
-        rot = quat_mul(quat_mul(q, self._rotations), quat_conjugate(q))
-        tr = None if self._translations is None else self._translations @ m.T
-        sc = None
-        if self._scales is not None:
-            permuting = np.allclose(np.abs(m), np.round(np.abs(m)), atol=1e-12)
-            if not permuting and not np.allclose(self._scales, self._scales[..., :1], atol=1e-9):
-                raise MotionError(
-                    "transformed(): non-uniform joint scales need an axis-permuting matrix"
-                )
-            sc = self._scales @ np.abs(m).T
-        return Motion(
-            self._skeleton.transformed(m),
-            rot,
-            self._root_positions @ m.T,
-            self._frame_time,
-            translations=tr,
-            scales=sc,
-            name=self._name,
-        )
-
-    def converted(self, *, scale: float | None = None, up: str | None = None) -> Motion:
-        """Convert units and axes at a file boundary: multiply lengths by ``scale`` and turn
-        the file's ``up`` axis (``"x"``, ``"y"``, ``"z"``) into animkit's +Y. Returns ``self``
-        when there is nothing to do (keeping the file provenance)."""
-        out = self
-        if scale is not None and float(scale) != 1.0:
-            out = out.scaled(scale)
-        if up is not None:
-            m = up_axis_matrix(up)
-            if not np.array_equal(m, np.eye(3)):
-                out = out.transformed(m)
-        return out
 
     # ---------------------------------------------------------------- kinematics
 
@@ -655,53 +513,10 @@ class Motion:
         """``(F, J, 3)`` world joint velocities in units per second."""
         return kinematics.joint_velocities(self.joint_positions(), self._frame_time)
 
-    def root_trajectory(self) -> NDArray[np.float64]:
-        """``(F, 3)`` root positions projected on the ground (the up component set to 0)."""
-        p = np.array(self._root_positions)
-        p[:, _UP] = 0.0
-        return p
 
-    def forward_axis(self) -> NDArray[np.float64]:
-        """``(3,)`` the direction the character faces in its root frame at rest, estimated from
-        left/right joint pairs near the root (``left - right`` crossed with up); ``+Z`` if the
-        skeleton has no such pairs."""
-        sk = self._skeleton
-        perm = sk.mirror_indices()
-        rest = sk.rest_positions() - sk.rest_positions()[0]
-        lefts = [i for i in range(len(sk)) if perm[i] != i and "l" == _side(sk.names[i])]
-        if lefts:
-            # the pair closest to the root in the tree (hips), by depth
-            depth = np.zeros(len(sk), dtype=int)
-            for i in range(1, len(sk)):
-                depth[i] = depth[sk.parents[i]] + 1 if sk.parents[i] >= 0 else 0
-            i = min(lefts, key=lambda k: (depth[k], k))
-            lateral = rest[i] - rest[perm[i]]
-            lateral[_UP] = 0.0
-            if np.linalg.norm(lateral) > 1e-9:
-                fwd = np.cross(lateral, np.eye(3)[_UP])
-                return fwd / np.linalg.norm(fwd)
-        return np.array([0.0, 0.0, 1.0])
-
-    def facing_directions(self, forward: ArrayLike | None = None) -> NDArray[np.float64]:
-        """``(F, 3)`` unit horizontal direction the character faces in each frame: the root's
-        ``forward`` axis (default :meth:`forward_axis`) turned by the root orientation and
-        projected on the ground."""
-        from .rotations import quat_apply
-
-        fwd = self.forward_axis() if forward is None else np.asarray(forward, dtype=np.float64)
-        d = quat_apply(self._rotations[:, 0], fwd)
-        d[:, _UP] = 0.0
-        n = np.linalg.norm(d, axis=-1, keepdims=True)
-        return np.where(n > 1e-9, d / np.where(n > 1e-9, n, 1.0), fwd * np.array([1, 0, 1]))
-
-    def facing_rotations(self, forward: ArrayLike | None = None) -> NDArray[np.float64]:
-        """``(F, 4)`` rotations about the up axis taking the rest facing to each frame's
-        facing direction (the heading; used for root-relative, facing-frame transforms)."""
-        fwd = self.forward_axis() if forward is None else np.asarray(forward, dtype=np.float64)
-        f0 = np.array(fwd, dtype=np.float64)
-        f0[_UP] = 0.0
-        q = quat_between(np.broadcast_to(f0, (self.num_frames, 3)), self.facing_directions(fwd))
-        return quat_unroll(q, axis=0)
+def _frame_count(duration: float, dt: float) -> int:
+    """Frames at interval ``dt`` that span ``duration`` to within half a frame."""
+    return int(np.floor(duration / dt + 0.5)) + 1
 
 
 def _rebuild_motion(
@@ -720,39 +535,6 @@ def _rebuild_motion(
         name=name,
         source=source,
     )
-
-
-def up_axis_matrix(up: str) -> NDArray[np.float64]:
-    """The rotation taking a file's ``up`` axis to animkit's +Y: ``"y"`` is the identity,
-    ``"z"`` is -90 degrees about X (``(x, y, z) -> (x, z, -y)``, the Blender/Z-up to Y-up
-    conversion), ``"x"`` is +90 degrees about Z (``(x, y, z) -> (-y, x, z)``)."""
-    key = str(up).lower().lstrip("+")
-    mats = {
-        "y": np.eye(3),
-        "z": np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]]),
-        "x": np.array([[0, -1.0, 0], [1.0, 0, 0], [0, 0, 1.0]]),
-    }
-    if key not in mats:
-        raise MotionError(f"up axis must be 'x', 'y' or 'z', got {up!r}")
-    return mats[key]
-
-
-def _side(name: str) -> str | None:
-    from .skeleton import _swap_side
-
-    other = _swap_side(name)
-    if other is None:
-        return None
-    low = name.lower()
-    if "left" in low:
-        return "l"
-    if "right" in low:
-        return "r"
-    # prefix/suffix letters: the letter that differs from the counterpart
-    for a, b in zip(name, other, strict=False):
-        if a != b:
-            return a.lower()
-    return None
 
 
 # ------------------------------------------------------------------------------------------
@@ -821,21 +603,10 @@ class Track:
         t.setflags(write=False)
         return Track(t, v, interpolation, tin, tout)
 
-    def segment_coords(self, t: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-        """Key index before each time, the next one, and the fraction in between."""
-        k = self.times.size
-        if k == 1:
-            z = np.zeros(t.shape, dtype=np.int64)
-            return z, z, np.zeros(t.shape)
-        i = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, k - 2)
-        span = self.times[i + 1] - self.times[i]
-        a = np.clip((t - self.times[i]) / span, 0.0, 1.0)
-        return i, i + 1, a
-
     def sample(self, t: ArrayLike) -> NDArray[np.float64]:
         """``(T, D)`` values at times ``t (T,)`` seconds."""
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
-        i0, i1, a = self.segment_coords(t)
+        i0, i1, a = locate(self.times, t)
         quat = self.values.shape[1] == 4
         if self.interpolation == "step":
             return self.values[np.where(a >= 1.0, i1, i0)]
@@ -1088,20 +859,16 @@ class KeyframeMotion:
     def duration(self) -> float:
         return self.end_time - self.start_time
 
-    def _wrap(self, t: NDArray, mode: str) -> NDArray:
-        _check_mode(mode)
-        if not np.all(np.isfinite(t)):
-            raise MotionError("sample times must be finite")
-        if mode == "loop" and self.duration > 0:
-            return self.start_time + np.mod(t - self.start_time, self.duration)
-        return t
+    @property
+    def frame_time(self) -> None:
+        """``None``: keys have no frame grid (the clip protocol's answer for keyframes)."""
+        return None
 
-    def sample_arrays(
-        self, times: ArrayLike, mode: SampleMode = "clamp"
-    ) -> tuple[NDArray, NDArray, NDArray | None, NDArray | None]:
-        """``(rotations (T, J, 4), root_positions (T, 3), translations (T, J, 3) or None,
-        scales (T, J, 3) or None)`` at ``times`` seconds."""
-        t = self._wrap(np.atleast_1d(np.asarray(times, dtype=np.float64)), mode)
+    def sample_arrays(self, times: ArrayLike, mode: SampleMode = "clamp") -> PoseArrays:
+        """Poses at ``times`` seconds as :class:`~animkit.clip.PoseArrays` (rotations
+        ``(T, J, 4)``, root positions ``(T, 3)``, translations and scales ``(T, J, 3)`` or
+        ``None``). ``mode="loop"`` wraps with period :attr:`duration` from :attr:`start_time`."""
+        t = wrap_times(times, self.start_time, self.duration, mode)
         rot = np.stack([tr.sample(t) for tr in self._rot], axis=1)
         root = self._root.sample(t)
         trans = None
@@ -1110,18 +877,11 @@ class KeyframeMotion:
         scale = None
         if self._scale is not None:
             scale = np.stack([tr.sample(t) for tr in self._scale], axis=1)
-        return rot, root, trans, scale
+        return PoseArrays(rot, root, trans, scale)
 
     def posture_at(self, t: float, mode: SampleMode = "clamp") -> Posture:
         """The posture at time ``t`` seconds."""
-        rot, root, tr, sc = self.sample_arrays([float(t)], mode)
-        return Posture(
-            self._skeleton,
-            rot[0],
-            root[0],
-            None if tr is None else tr[0],
-            None if sc is None else sc[0],
-        )
+        return posture_from_arrays(self._skeleton, self.sample_arrays([float(t)], mode))
 
     def key_interval(self) -> float | None:
         """The common spacing of the key times when they lie on a regular grid (a sampled
@@ -1139,8 +899,9 @@ class KeyframeMotion:
         self, fps: float | None = 30.0, *, start: float | None = None, end: float | None = None
     ) -> Motion:
         """Sample at ``fps`` frames per second from ``start`` to ``end`` (default: first to last
-        key, the last key included when it falls on the frame grid). ``fps=None`` uses the
-        keys' own spacing when they are regular (:meth:`key_interval`), else 30."""
+        key): ``round((end - start) * fps) + 1`` frames, so the duration is kept to within half
+        a frame and keys on the frame grid are all frames. ``fps=None`` uses the keys' own
+        spacing when they are regular (:meth:`key_interval`), else 30."""
         if fps is None:
             step = self.key_interval()
             fps = 30.0 if step is None else 1.0 / step
@@ -1150,7 +911,7 @@ class KeyframeMotion:
         t0 = self.start_time if start is None else float(start)
         t1 = self.end_time if end is None else float(end)
         dt = 1.0 / fps
-        n = int(np.floor((t1 - t0) / dt + 1e-9)) + 1
+        n = _frame_count(t1 - t0, dt)
         times = t0 + np.arange(max(n, 1)) * dt
         rot, root, tr, sc = self.sample_arrays(times)
         return Motion(self._skeleton, rot, root, dt, translations=tr, scales=sc, name=self._name)

@@ -413,7 +413,7 @@ def _subject_frames(
 ) -> Callable[[int], list[SceneMesh]]:
     m = subject.motion
     sk = m.skeleton
-    sub = m.sample(frames * m.frame_time) if len(frames) else m
+    sub = m[np.asarray(frames, dtype=np.int64)] if len(frames) else m
     fk = sub.forward_kinematics()
     from .kinematics import end_site_positions
 

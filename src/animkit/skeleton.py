@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._arrays import frozen
 from .errors import SkeletonError
 
 __all__ = [
@@ -46,11 +47,7 @@ DOF_KINDS = ("fixed", "hinge", "universal", "ball", "free")
 
 
 def _readonly(a: ArrayLike, dtype=np.float64, shape: tuple[int, ...] | None = None) -> NDArray:
-    arr = np.array(a, dtype=dtype, copy=True)
-    if shape is not None and arr.shape != shape:
-        raise SkeletonError(f"expected an array of shape {shape}, got {arr.shape}")
-    arr.setflags(write=False)
-    return arr
+    return frozen(a, shape, "skeleton array", dtype=dtype, error=SkeletonError, finite=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -342,10 +339,6 @@ class Skeleton:
         return self._names
 
     @property
-    def joint_names(self) -> tuple[str, ...]:
-        return self._names
-
-    @property
     def num_joints(self) -> int:
         return len(self._names)
 
@@ -595,6 +588,23 @@ _SIDE_WORDS = [
     ("LEFT", "RIGHT"),
     ("RIGHT", "LEFT"),
 ]
+
+
+def side_of(name: str) -> str | None:
+    """``"l"``, ``"r"`` or ``None`` (a central joint) for a joint name, by the same naming
+    rules as :meth:`Skeleton.mirror_indices`."""
+    other = _swap_side(name)
+    if other is None:
+        return None
+    low = name.lower()
+    if "left" in low:
+        return "l"
+    if "right" in low:
+        return "r"
+    for a, b in zip(name, other, strict=False):  # prefix/suffix letters: the one that differs
+        if a != b:
+            return a.lower()
+    return None
 
 
 def _swap_side(name: str) -> str | None:

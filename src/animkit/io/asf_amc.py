@@ -33,6 +33,7 @@ from os import PathLike
 import numpy as np
 from numpy.typing import NDArray
 
+from ..editing import convert
 from ..errors import AnimkitWarning, ParseError
 from ..motion import Motion
 from ..rotations import euler_to_quat, quat_conjugate, quat_identity, quat_mul
@@ -578,7 +579,7 @@ def read_amc(
     if not np.isfinite(fps) or fps <= 0:
         raise ParseError(f"fps must be positive, got {fps}", spath)
     motion = parse_amc(read_bytes(spath), asf, spath, fps=fps, name=name)
-    return motion.converted(scale=scale, up=up)
+    return convert(motion, scale=scale, up=up)
 
 
 def read_asf_motion(
@@ -588,4 +589,4 @@ def read_asf_motion(
     asf = read_asf(path)
     sk = asf.skeleton
     motion = Motion(sk, quat_identity((1, len(sk))), sk.offsets[:1], 1.0 / _CMU_FPS, name=sk.name)
-    return motion.converted(scale=scale, up=up)
+    return convert(motion, scale=scale, up=up)

@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _kernels
+from ..editing import convert
 from ..errors import AnimkitError, AnimkitWarning, ParseError
 from ..motion import Motion
 from ..rotations import quat_to_euler
@@ -606,7 +607,7 @@ def read_bvh(
     """
     spath = os.fspath(path)
     motion = parse_bvh(read_bytes(spath), spath, position_mode=position_mode, name=name)
-    return motion.converted(scale=scale, up=up)
+    return convert(motion, scale=scale, up=up)
 
 
 # ------------------------------------------------------------------------------------------

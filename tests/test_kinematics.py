@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import animkit
-from animkit import Motion, Posture, kinematics
+from animkit import Posture, kinematics
 from animkit import rotations as R
 from animkit.data import humanoid_skeleton, load_default
 
@@ -118,8 +118,17 @@ def test_posture_api(walk):
     assert np.allclose(p.root_orientation, walk.rotations[3, 0])
     rest = Posture.rest(walk.skeleton)
     assert np.allclose(rest.joint_positions(), walk.skeleton.rest_positions())
-    assert isinstance(animkit.forward_kinematics(walk), kinematics.SegmentFrames)
-    assert isinstance(Motion, type)
+    fr = animkit.forward_kinematics(walk)
+    assert isinstance(fr, kinematics.SegmentFrames)
+    # the rest pose's joints sit at the summed offsets of their ancestors (brute force)
+    sk = walk.skeleton
+    summed = np.zeros((len(sk), 3))
+    for j in range(len(sk)):
+        k = j
+        while k >= 0:
+            summed[j] += sk.offsets[k]
+            k = sk.parents[k]
+    assert np.allclose(rest.joint_positions(), summed)
 
 
 def test_fk_into_caller_buffers_and_subtree_restart(shared_data):

@@ -146,6 +146,8 @@ def forward_kinematics_arrays(
     root_positions: ArrayLike,
     translations: ArrayLike | None = None,
     scales: ArrayLike | None = None,
+    *,
+    out: SegmentFrames | None = None,
 ) -> SegmentFrames:
     """World segment frames from local rotations.
 
@@ -157,7 +159,13 @@ def forward_kinematics_arrays(
             joints > 0 (for skeletons with animated translations).
         scales: optional ``(..., J, 3)`` local scale of each segment frame (glTF's ``S`` in
             ``T R S``); it scales the segment's geometry and its children's offsets.
+        out: optional caller-owned buffers to write into (see :func:`forward_kinematics_into`;
+            not with ``scales``).
     """
+    if out is not None:
+        if scales is not None:
+            raise MotionError("forward_kinematics_arrays: out= does not take joint scales")
+        return forward_kinematics_into(skeleton, rotations, root_positions, translations, out=out)
     rot, rp, tr, use, lead, sc = _prepare(skeleton, rotations, root_positions, translations, scales)
     n, j = rot.shape[:2]
     if sc is not None:

@@ -11,7 +11,9 @@ leading dimensions.
 
 from __future__ import annotations
 
-from . import rotations
+from . import body, editing, rotations, trajectory
+from .action import Action
+from .clip import Clip, PoseArrays
 from .errors import (
     AnimkitError,
     AnimkitWarning,
@@ -29,8 +31,10 @@ from .skinning import Material
 __version__ = "0.1.0"
 
 __all__ = [
+    "Action",
     "AnimkitError",
     "AnimkitWarning",
+    "Clip",
     "EndSite",
     "Joint",
     "KeyframeMotion",
@@ -38,6 +42,7 @@ __all__ = [
     "Motion",
     "MotionError",
     "ParseError",
+    "PoseArrays",
     "Posture",
     "RotationError",
     "Segment",
@@ -45,9 +50,12 @@ __all__ = [
     "Skeleton",
     "SkeletonError",
     "Track",
+    "body",
+    "editing",
     "forward_kinematics",
     "load",
     "load_motion",
     "rotations",
     "save",
+    "trajectory",
 ]

@@ -581,7 +581,7 @@ def test_undecodable_texture_warns_and_keeps_the_colour(tmp_path):
     doc, _, _ = _textured_mini(
         tmp_path, {"uri": "data:image/png;base64," + base64.b64encode(b"not a png").decode()}
     )
-    with pytest.warns(AnimkitWarning, match=r"images\[0\] cannot be decoded"):
+    with pytest.warns(AnimkitWarning, match=r"image cannot be decoded.*\(images\[0\]\)"):
         mesh = read_gltf(_write(tmp_path, doc)).meshes[0].mesh
     assert mesh.material.texture is None
     assert np.allclose(mesh.material.base_color, [0.5, 0.25, 1.0, 0.75])
@@ -589,7 +589,7 @@ def test_undecodable_texture_warns_and_keeps_the_colour(tmp_path):
 
 def test_bad_material_names_the_field(tmp_path):
     doc, _, _ = _textured_mini(tmp_path, {"uri": "missing.png"})
-    with pytest.warns(AnimkitWarning, match=r"images\[0\]\.uri.*missing.png"):
+    with pytest.warns(AnimkitWarning, match=r"texture not read.*missing.png.*\(images\[0\]\)"):
         assert read_gltf(_write(tmp_path, doc)).meshes[0].mesh.material.texture is None
     doc, _, _ = _textured_mini(tmp_path, {})
     with pytest.raises(ParseError, match=r"images\[0\]"):

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
+import animkit
 from animkit import rotations as R
 from animkit.data import load_character, load_rigid_character
 from animkit.data.body_mesh import BODY_FILE, GENERATOR_VERSION, generate_body, load_body
@@ -215,7 +219,6 @@ def independent_dqs(bones, idx, w, verts):
     """Kavan et al. 2007 from scratch: scipy's quaternion of each bone's rotation, dual part
     0.5 (0, t) q, blend with signs taken against the vertex's first influence, normalise,
     then rotate and translate."""
-    from scipy.spatial.transform import Rotation
 
     f, b = bones.shape[:2]
     real = Rotation.from_matrix(bones[..., :3].reshape(-1, 3, 3)).as_quat()[:, [3, 0, 1, 2]]
@@ -276,3 +279,77 @@ def test_character_clip_skinning_matches_the_formula(character):
     ref_n = np.einsum("fvij,vj->fvi", lin, sm.mesh.normals)
     ref_n /= np.linalg.norm(ref_n, axis=-1, keepdims=True)
     assert np.abs(ours_n - ref_n).max() < 1e-9
+
+
+# ------------------------------------------------------------------------------ bind
+
+
+def _renamed_bvh(text: str, rename) -> str:
+    import re
+
+    return re.sub(
+        r"^(\s*(?:ROOT|JOINT)\s+)(\S+)",
+        lambda m: m.group(1) + rename(m.group(2)),
+        text,
+        flags=re.M,
+    )
+
+
+def test_bind_matches_names_across_case_and_prefixes(shared_data, tmp_path):
+    """Regression: ``mixamorig:Hips`` did not match ``Hips`` (only case was ignored), so a
+    Mixamo-named motion bound to nothing. The renamed file binds exactly like the original."""
+    rig = animkit.load(shared_data / "gltf/delfem2/rig_transfer_from_bvh.glb")
+    src = shared_data / "bvh/cmu_cgspeed_delfem2/walk.bvh"
+    text = src.read_text()
+    (tmp_path / "mixamo.bvh").write_text(_renamed_bvh(text, lambda n: "mixamorig:" + n.lower()))
+    (tmp_path / "bip.bvh").write_text(_renamed_bvh(text, lambda n: "Bip01_" + n.upper()))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = rig.bind(animkit.load(src))
+        for name in ("mixamo.bvh", "bip.bvh"):
+            other = rig.bind(animkit.load(tmp_path / name))
+            assert np.abs(other.joint_positions() - ref.joint_positions()).max() < 1e-9, name
+
+
+def test_bind_names_the_unmatched_joints_and_follows_the_motion(character, shared_data):
+    """Regression: a motion matching only some joints played a mostly frozen rest pose with
+    no word; now a warning names the joints left at rest. The matched joints' world
+    orientations change with the motion exactly as the source's do (scipy as the oracle)."""
+    walk = animkit.load(shared_data / "bvh/cmu_cgspeed_delfem2/walk.bvh")[::20]
+    with pytest.warns(animkit.AnimkitWarning, match=r"keep their rest pose: pelvis, chest"):
+        bound = character.bind(walk)
+    pairs = [("left_hand", "LeftHand"), ("head", "Head"), ("left_forearm", "LeftForeArm")]
+    src_rest = Rotation.from_matrix(
+        animkit.Posture.rest(walk.skeleton).forward_kinematics().rotations
+    )
+    dst_rest = Rotation.from_matrix(character.rest_posture.forward_kinematics().rotations)
+    src_w = walk.forward_kinematics().rotations
+    dst_w = bound.forward_kinematics().rotations
+    for d, s in pairs:
+        i, j = character.skeleton.index(d), walk.skeleton.index(s)
+        for f in range(walk.num_frames):
+            delta_src = Rotation.from_matrix(src_w[f, j]) * src_rest[j].inv()
+            delta_dst = Rotation.from_matrix(dst_w[f, i]) * dst_rest[i].inv()
+            assert (delta_src * delta_dst.inv()).magnitude() < 1e-9, (d, f)
+
+
+def test_bind_with_no_matching_name_fails(character, shared_data):
+    sin = animkit.load(shared_data / "bvh/fairmotion_synthetic/sinusoidal.bvh")
+    with pytest.raises(animkit.MotionError, match=r"no joint of the character matches.*mapping"):
+        character.bind(sin)
+    # a mapping makes it work (the other joints named as left at rest)
+    with pytest.warns(animkit.AnimkitWarning, match="20 of 21 joints"):
+        bound = character.bind(sin, {"base": "pelvis"})
+    assert bound.skeleton is character.skeleton and bound.num_frames == sin.num_frames
+
+
+def test_match_joint_names():
+    from animkit.skinning import match_joint_names
+
+    src = ["mixamorig:Hips", "mixamorig:Spine", "mixamorig:LeftArm", "mixamorig:RightArm"]
+    assert match_joint_names(src, ["Hips", "spine", "Left_Arm", "chest"]).tolist() == [0, 1, 2, -1]
+    assert match_joint_names(["Chest", "chest"], ["CHEST"]).tolist() == [-1]  # ambiguous
+    assert match_joint_names(["Chest", "chest"], ["chest"]).tolist() == [1]  # exact first
+    assert match_joint_names(
+        ["Bip01 Pelvis", "Bip01 Spine", "Bip01 L Thigh"], ["pelvis", "L Thigh"]
+    ).tolist() == [0, 2]

@@ -48,6 +48,7 @@ __all__ = [
     "lbs_batch",
     "lbs_batch_planar",
     "linear_blend_skinning",
+    "match_joint_names",
     "normalize_weights",
     "vertex_normals",
 ]
@@ -547,6 +548,62 @@ def dual_quaternion_skinning(
 # ------------------------------------------------------------------------------ character
 
 
+def _some(names: Sequence[str], n: int = 6) -> str:
+    names = list(names)
+    return ", ".join(names[:n]) + (f" and {len(names) - n} more" if len(names) > n else "")
+
+
+def _name_keys(names: Sequence[str]) -> list[str]:
+    """Comparison keys of joint names: the part after the last ``:`` or ``|`` (a namespace),
+    lower case, letters and digits only, without a prefix that every name of the skeleton
+    shares (3 characters or more)."""
+    import re
+
+    keys = [re.sub(r"[^0-9a-z]", "", re.split(r"[:|]", str(n))[-1].lower()) for n in names]
+    if len(keys) >= 3:
+        short = min(keys, key=len)
+        size = next(
+            (i for i in range(len(short)) if any(k[i] != short[i] for k in keys)), len(short)
+        )
+        common = short[:size]
+        stripped = [k[len(common) :] for k in keys]
+        if len(common) >= 3 and all(stripped) and len(set(stripped)) == len(set(keys)):
+            keys = stripped
+    return keys
+
+
+def match_joint_names(source: Sequence[str], target: Sequence[str]) -> NDArray[np.int64]:
+    """``(len(target),)`` index of the source joint each target joint follows, ``-1`` for
+    none: the same name, else the same :func:`_name_keys` key (case, namespace prefixes such
+    as ``mixamorig:``, separators and a prefix shared by all of a skeleton's names ignored).
+    A key that two joints of one skeleton share is not used. Each source joint is used once.
+    """
+    exact = {n: i for i, n in enumerate(source)}
+    out = np.full(len(target), -1, dtype=np.int64)
+    used: set[int] = set()
+    for j, n in enumerate(target):
+        if n in exact:
+            out[j] = exact[n]
+            used.add(exact[n])
+    sk = _name_keys(source)
+    tk = _name_keys(target)
+    by_key: dict[str, int] = {}
+    dup: set[str] = set()
+    for i, k in enumerate(sk):
+        if k in by_key:
+            dup.add(k)
+        by_key[k] = i
+    tdup = {k for k in tk if tk.count(k) > 1}
+    for j, k in enumerate(tk):
+        if out[j] >= 0 or k in dup or k in tdup or k not in by_key:
+            continue
+        i = by_key[k]
+        if i not in used:
+            out[j] = i
+            used.add(i)
+    return out
+
+
 class Character:
     """A skinned character: a skeleton, meshes bound to it, its rest posture and motions.
 
@@ -679,25 +736,38 @@ class Character:
     ) -> Motion:
         """Play ``motion`` (of another skeleton with matching joint names) on this character.
 
-        Joints are matched by name (``mapping`` renames the motion's joints first; names are
-        also matched case-insensitively). Each matched joint takes the motion's world-space
-        rotation *relative to the motion skeleton's rest pose*, applied to this character's rest
-        pose, so the two skeletons may have different local axes as long as their rest poses
-        agree (both T-poses, say). The first matched joint (the hips) follows the motion's root
-        path, scaled by the ratio of the matched bones' lengths. Unmatched joints keep the rest
-        posture.
+        Joints are matched by name (``mapping`` renames the motion's joints first): exactly,
+        else ignoring case, namespace prefixes (``mixamorig:Hips``, ``Armature|Hips``),
+        separators (``left_hand`` = ``LeftHand``) and a prefix all of a skeleton's names share
+        (``Bip01 ``, ``mixamorig_``). Each matched joint takes the motion's world-space
+        rotation *relative to the motion skeleton's rest pose*, applied to this character's
+        rest pose, so the two skeletons may have different local axes as long as their rest
+        poses agree (both T-poses, say). The first matched joint (the hips) follows the
+        motion's root path, scaled by the ratio of the matched bones' lengths. Unmatched joints
+        keep the rest posture, with an :class:`AnimkitWarning` naming them.
+
+        Raises:
+            MotionError: no joint name matches (the motion would play as a frozen rest pose).
         """
         src = motion.skeleton
         dst = self._skeleton
-        names = {(mapping or {}).get(n, n): i for i, n in enumerate(src.names)}
-        lower = {k.lower(): v for k, v in names.items()}
-        match = np.array(
-            [names.get(n, lower.get(n.lower(), -1)) for n in dst.names], dtype=np.int64
-        )
+        src_names = [(mapping or {}).get(n, n) for n in src.names]
+        match = match_joint_names(src_names, dst.names)
         matched = np.nonzero(match >= 0)[0]
         if matched.size == 0:
             raise MotionError(
-                "bind(): the motion's skeleton has no joint names in common with the character"
+                "bind(): no joint of the character matches a joint of the motion by name "
+                f"(character: {_some(dst.names)}; motion: {_some(src_names)}); "
+                "pass mapping={motion joint: character joint}"
+            )
+        unmatched = [dst.names[j] for j in np.nonzero(match < 0)[0]]
+        if unmatched:
+            warnings.warn(
+                f"bind(): {len(unmatched)} of {len(dst)} joints of the character have no "
+                f"joint of the same name in motion {motion.name!r} and keep their rest pose: "
+                f"{_some(unmatched, 12)}",
+                AnimkitWarning,
+                stacklevel=2,
             )
         f = motion.num_frames
         src_world = kinematics.forward_kinematics(motion).quaternions  # (F, Js, 4)
@@ -706,18 +776,17 @@ class Character:
         rest_frames = kinematics.forward_kinematics(self._rest)
         dst_rest = rest_frames.quaternions  # (J, 4) rotation part of the rest world frames
         world = np.broadcast_to(dst_rest, (f, len(dst), 4)).copy()
-        local = np.broadcast_to(self._rest.rotations, (f, len(dst), 4)).copy()
+        rest_local = self._rest.rotations
         ident = np.array([1.0, 0.0, 0.0, 0.0])
-        for j in range(len(dst)):
+        for j in range(len(dst)):  # world orientations, parents first
             p = dst.parents[j]
-            parent_world = world[:, p] if p >= 0 else ident
             if match[j] >= 0:
                 s = match[j]
                 delta = quat_mul(src_world[:, s], quat_conjugate(src_rest[s]))
                 world[:, j] = quat_mul(delta, dst_rest[j])
-                local[:, j] = quat_mul(quat_conjugate(parent_world), world[:, j])
-            else:
-                world[:, j] = quat_mul(parent_world, local[:, j])
+            else:  # unmatched: the rest local rotation under the (moving) parent
+                world[:, j] = quat_mul(world[:, p] if p >= 0 else ident, rest_local[j])
+        local = kinematics.local_rotations(dst, world)  # inverse FK
 
         # Root path: the hips go where the source's hips go (both worlds stand on y = 0),
         # scaled by the ratio of the hip heights above the feet in the two rest poses.

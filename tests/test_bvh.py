@@ -303,6 +303,24 @@ def test_duplicate_names_are_renamed():
     assert m.skeleton.names == ("Hips", "Hips.001")
 
 
+def test_duplicate_names_give_one_warning():
+    """Regression: one warning line per duplicate joint (a flood for exported rigs with many
+    joints called "bone"); now one line with the count."""
+    n = 12
+    lines = ["HIERARCHY"]
+    for k in range(n):
+        kw = "ROOT" if k == 0 else "JOINT"
+        lines += [f"{kw} bone", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+    lines += ["End Site", "{", "OFFSET 0 1 0", "}"] + ["}"] * n
+    lines += ["MOTION", "Frames: 1", "Frame Time: 0.1", " ".join(["0"] * 3 * n)]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        m = bvhio.parse_bvh("\n".join(lines))
+    assert len(caught) == 1, [str(w.message) for w in caught]
+    assert f"{n - 1} duplicate joint names renamed" in str(caught[0].message)
+    assert m.skeleton.names[:3] == ("bone", "bone.001", "bone.002")
+
+
 def test_zero_frame_time_warns():
     with pytest.warns(AnimkitWarning, match="frame time is 0"):
         m = bvhio.parse_bvh(SIMPLE.replace("Frame Time: 0.5", "Frame Time: 0"))

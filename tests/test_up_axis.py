@@ -40,6 +40,8 @@ EXPECTED = {
     "bvh/pymo/AV_8Walk_Meredith_HVHA_Rep1.bvh": "y",
     "asf_amc/cmu/01_01.amc": "y",
     "asf_amc/cmu/11_01.amc": "y",
+    "asf_amc/cmu/01.asf": "y",  # the skeleton alone: its rest pose
+    "asf_amc/cmu/11.asf": "y",
     "gltf/delfem2/rig_transfer_from_bvh.glb": "y",
     "gltf/khronos_via_bevy/Fox.glb": "y",
     "gltf/khronos_via_delfem2/CesiumMan.glb": "y",  # authored Z-up, a parent node turns it
@@ -65,6 +67,13 @@ def test_every_shared_bvh_is_listed():
 @pytest.mark.parametrize("rel", list(EXPECTED))
 def test_shared_files(shared_data, rel):
     assert detect_up(_load(shared_data / rel)) == EXPECTED[rel]
+
+
+def test_locomotion_corpus_is_y_up(shared_data):
+    """The 32-clip Bandai Namco locomotion corpus (MANIFEST: +Y, cm)."""
+    files = sorted((shared_data / "bvh/bandai_namco/locomotion").glob("*.bvh"))
+    assert len(files) == 32
+    assert {f.name: detect_up(_load(f)) for f in files} == {f.name: "y" for f in files}
 
 
 @pytest.mark.parametrize("name", [*BUILTIN, "builtin:character"])
@@ -105,23 +114,27 @@ TURNS = {
 }
 
 
+def _label(v) -> str:
+    k = int(np.argmax(np.abs(v)))
+    return ("-" if v[k] < 0 else "") + "xyz"[k]
+
+
 @pytest.mark.parametrize("axis", list(TURNS))
 @pytest.mark.parametrize(
-    "rel",
-    [
-        "bvh/bandai_namco/dataset-1_walk_normal_002.bvh",
-        "bvh/cmu_cgspeed_delfem2/walk.bvh",
-        "bvh/mixamo_via_bvh-python/test_freebvh.bvh",
-        "bvh/lafan1_resolved/Geno_stance.bvh",
-    ],
+    "rel", [r for r in EXPECTED if not r.endswith((".asf", "rig_transfer_from_bvh.glb"))]
 )
 def test_turned_bodies_follow_the_turn(shared_data, rel, axis):
+    """Every shared motion turned six ways: the answer turns with it (the turn is the
+    oracle), and a file with no clear up stays unclear."""
     rot = TURNS[axis]
-    assert np.allclose(
-        rot.apply([0.0, 1.0, 0.0]),
-        np.eye(3)["xyz".index(axis[-1])] * (-1 if axis.startswith("-") else 1),
-    )
-    assert detect_up(_turned(_load(shared_data / rel), rot)) == axis
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AnimkitWarning)
+        motion = animkit.load_motion(shared_data / rel)
+    want = EXPECTED[rel]
+    if want is not None:
+        vec = np.eye(3)["xyz".index(want[-1])] * (-1 if want.startswith("-") else 1)
+        want = _label(rot.apply(vec))
+    assert detect_up(_turned(motion, rot)) == want
 
 
 def test_builtin_walk_turned_to_z(shared_data):

@@ -286,6 +286,7 @@ def _parse_hierarchy(text: str, path: str | None) -> list[_Node]:
 def _unique_names(nodes: list[_Node], path: str | None) -> list[str]:
     seen: dict[str, int] = {}
     out = []
+    renamed = []
     for node in nodes:
         name = node.name
         if name in seen:
@@ -294,16 +295,21 @@ def _unique_names(nodes: list[_Node], path: str | None) -> list[str]:
             while new in seen:
                 k += 1
                 new = f"{name}.{k:03d}"
-            warnings.warn(
-                f"{path or '<text>'}, line {node.line}: duplicate joint name {name!r} "
-                f"renamed to {new!r}",
-                AnimkitWarning,
-                stacklevel=4,
-            )
+            renamed.append(f"line {node.line}: {name!r} -> {new!r}")
             seen[name] = k + 1
             name = new
         seen[name] = seen.get(name, 1)
         out.append(name)
+    if renamed:  # one warning for all of them
+        count = (
+            f"{len(renamed)} duplicate joint names renamed"
+            if len(renamed) > 1
+            else ("duplicate joint name renamed")
+        )
+        shown = "; ".join(renamed[:3]) + (
+            f" and {len(renamed) - 3} more" if len(renamed) > 3 else ""
+        )
+        warnings.warn(f"{path or '<text>'}: {count} ({shown})", AnimkitWarning, stacklevel=4)
     return out
 
 

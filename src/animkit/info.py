@@ -69,17 +69,19 @@ def _body_joints(sk, head: list[int], feet: list[int]) -> list[int]:
     return [top, *sk.descendants(top)]
 
 
-def estimate_body_size(motion: Any) -> BodySize:
+def estimate_body_size(motion: Any, samples: int = 64) -> BodySize:
     """Estimate the up axis (:func:`animkit.up_axis.detect_up`), height and units of a body.
 
     Args:
-        motion: a :class:`Motion` (up to 64 evenly spread frames), :class:`KeyframeMotion`,
-            :class:`Posture` or skinned :class:`~animkit.Character`.
+        motion: a :class:`Motion`, :class:`KeyframeMotion`, :class:`Posture` or skinned
+            :class:`~animkit.Character`.
+        samples: at most this many evenly spread frames are measured for the height (the up
+            axis always looks at up to 64).
     """
     from .up_axis import _positions, up_cues
 
     cues = up_cues(motion)
-    sk, pos = _positions(motion)
+    sk, pos = _positions(motion, max_frames=samples)
     body = _body_joints(sk, cues["head"], cues["feet"])
     ends = [len(sk) + e for e, p in enumerate(sk.end_site_parents) if int(p) in set(body)]
     pts = pos[:, body + ends]

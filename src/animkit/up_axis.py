@@ -41,9 +41,9 @@ _MIN_FRAMES_ABOVE = 0.9
 _MAX_FOOT_LIFT = 0.2
 
 
-def _positions(obj: Any) -> tuple[Skeleton, NDArray[np.float64]]:
-    """``(F, N, 3)`` world positions of joints then end sites over (up to 64) frames of a
-    Motion, KeyframeMotion, Posture, Character or Skeleton."""
+def _positions(obj: Any, max_frames: int = _MAX_FRAMES) -> tuple[Skeleton, NDArray[np.float64]]:
+    """``(F, N, 3)`` world positions of joints then end sites over (up to ``max_frames``)
+    evenly spread frames of a Motion, KeyframeMotion, Posture, Character or Skeleton."""
     from .motion import KeyframeMotion, Motion, Posture
 
     if isinstance(obj, Skeleton):
@@ -61,8 +61,8 @@ def _positions(obj: Any) -> tuple[Skeleton, NDArray[np.float64]]:
         raise TypeError(f"detect_up needs a Motion, Posture, Character or Skeleton, not {obj!r}")
     sk = obj.skeleton
     if obj.num_frames == 0:
-        return _positions(sk)
-    step = max(1, -(-obj.num_frames // _MAX_FRAMES))
+        return _positions(sk, max_frames)
+    step = max(1, -(-obj.num_frames // max(1, int(max_frames))))
     m = obj[::step] if step > 1 else obj
     pos = np.concatenate([m.joint_positions(), m.end_site_positions()], axis=1)
     return sk, pos

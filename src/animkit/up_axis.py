@@ -18,12 +18,20 @@ the answer is ``None``: a confident wrong answer would lay a file flat.
 from __future__ import annotations
 
 import re
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .skeleton import Skeleton
+
+if TYPE_CHECKING:
+    from .motion import KeyframeMotion, Motion, Posture
+    from .skinning import Character
+
+    Body = Motion | KeyframeMotion | Posture | Character | Skeleton
+else:
+    Body = Any
 
 __all__ = ["detect_up", "up_cues"]
 
@@ -41,7 +49,7 @@ _MIN_FRAMES_ABOVE = 0.9
 _MAX_FOOT_LIFT = 0.2
 
 
-def _positions(obj: Any, max_frames: int = _MAX_FRAMES) -> tuple[Skeleton, NDArray[np.float64]]:
+def _positions(obj: Body, max_frames: int = _MAX_FRAMES) -> tuple[Skeleton, NDArray[np.float64]]:
     """``(F, N, 3)`` world positions of joints then end sites over (up to ``max_frames``)
     evenly spread frames of a Motion, KeyframeMotion, Posture, Character or Skeleton."""
     from .motion import KeyframeMotion, Motion, Posture
@@ -129,7 +137,7 @@ def _name_cues(sk: Skeleton) -> tuple[list[int], list[int]] | None:
     return head, feet
 
 
-def up_cues(obj: Any) -> dict[str, Any]:
+def up_cues(obj: Body) -> dict[str, Any]:
     """The evidence :func:`detect_up` weighs, for reports and tests.
 
     Returns a dict with ``direction`` (``(3,)`` mean unit feet-to-head vector or ``None``),
@@ -193,7 +201,7 @@ def up_cues(obj: Any) -> dict[str, Any]:
     return out
 
 
-def detect_up(motion: Any) -> str | None:
+def detect_up(motion: Body) -> str | None:
     """The up axis of a motion's data: ``"y"``, ``"z"``, ``"x"``, ``"-y"``, ``"-z"`` or
     ``"-x"``, or ``None`` when the body does not say clearly.
 

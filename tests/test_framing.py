@@ -169,8 +169,9 @@ def test_follower_keeps_walker_in_view_without_jitter(width, height, viewport):
         px, w = pinhole_pixels(p, eye, target, (0, 1, 0), fov, width, height)
         assert np.all(w > 0)
         tol = 1e-6 * width
-        assert px[:, 0].min() >= x0 * width - tol and px[:, 0].max() <= x1 * width + tol
-        assert px[:, 1].min() >= y0 * height - tol and px[:, 1].max() <= y1 * height + tol
+        m = 0.5 * 0.06 * (y1 - y0) * height  # half the margin stays clear (slack=0.5)
+        assert px[:, 0].min() >= x0 * width + m - tol and px[:, 0].max() <= x1 * width - m + tol
+        assert px[:, 1].min() >= y0 * height + m - tol and px[:, 1].max() <= y1 * height - m + tol
         assert np.ptp(px[:, 1]) > 0.25 * height
         eyes.append(eye)
         ideal.append(frame_points(p, **kw)[0])

@@ -322,9 +322,21 @@ def cmd_render(args: argparse.Namespace) -> int:
             raise _UsageError("--on needs a skinned character (.glb/.gltf or builtin:character)")
         motion = target.bind(motion)
         character = target
-    motion = _convert_options(motion, argparse.Namespace(scale=args.scale, up=args.up, fps=None))
-    if args.scale is not None or args.up is not None:
-        character = None  # the skin is in the file's units and axes
+    motion = _convert_options(motion, argparse.Namespace(scale=args.scale, up=None, fps=None))
+    if args.scale is not None:
+        character = None  # the skin is in the file's units
+    up = args.up
+    if up is None:  # a clearly detected non-Y up axis is applied, and said
+        from .up_axis import detect_up
+
+        found = detect_up(motion)
+        if found is not None and found != "y":
+            up = found
+            print(
+                f"animkit: {args.input}: the body is {found.upper()}-up; drawing it upright "
+                f"(--up y draws the file's axes as they are)",
+                file=sys.stderr,
+            )
     frames = _parse_frames(args.frames, motion.num_frames) if args.frames else None
     skin = not args.no_skin
     skeleton = args.skeleton or character is None or not skin
@@ -342,6 +354,8 @@ def cmd_render(args: argparse.Namespace) -> int:
         azimuth=args.azimuth,
         elevation=args.elevation,
         camera=_parse_camera(args.eye, args.target),
+        camera_mode=args.camera,
+        up=up,
         progress=not args.quiet,
     )
     print(f"wrote {out}")
@@ -478,11 +492,26 @@ def build_parser() -> argparse.ArgumentParser:
         "--azimuth", type=float, default=30.0, help="camera azimuth in degrees (0: from +Z)"
     )
     sp.add_argument("--elevation", type=float, default=15.0, help="camera elevation in degrees")
-    sp.add_argument("--eye", help="a fixed camera position x,y,z (file units; with --target)")
+    sp.add_argument(
+        "--camera",
+        choices=["follow", "fixed"],
+        default="follow",
+        help="follow: keep the character in view, centred (default); fixed: one camera "
+        "framing everything the clip reaches",
+    )
+    sp.add_argument(
+        "--eye", help="a fixed camera position x,y,z (world units, after --up; with --target)"
+    )
     sp.add_argument("--target", help="the point the fixed camera looks at, x,y,z")
     sp.add_argument("--quiet", action="store_true", help="no progress output")
     add_read_options(sp)
-    add_transform_options(sp)
+    sp.add_argument("--scale", type=float, help="multiply every length (0.01: cm -> m)")
+    sp.add_argument(
+        "--up",
+        choices=["y", "z", "x", "-y", "-z", "-x"],
+        help="the input's up axis, drawn as up (default: detected; a clearly non-Y-up body "
+        "is turned upright and the command says so; y: draw the axes as they are)",
+    )
     sp.set_defaults(func=cmd_render)
     return p
 

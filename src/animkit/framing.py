@@ -227,9 +227,10 @@ class Follower:
     Each :meth:`update` computes the ideal framing of the frame's points and moves the current
     eye towards it with exponential easing: across the image with time constant ``smoothing``
     seconds and in depth (the figure's size) with ``zoom_smoothing`` seconds, so swinging limbs
-    do not shake or pump the view. If the eased camera would let a point leave the viewport
-    (the margin is the slack), the eye moves on towards the ideal by the least amount that keeps
-    every point inside. The first update returns the ideal framing. Deterministic: no clocks,
+    do not shake or pump the view. If the eased camera would let a point come nearer the
+    viewport's edge than ``slack`` times the margin (the rest of the margin is the room easing
+    may use), the eye moves on towards the ideal by the least amount that keeps every point
+    inside that. The first update returns the ideal framing. Deterministic: no clocks,
     no randomness; the state is the current eye only.
 
     Args:
@@ -238,6 +239,8 @@ class Follower:
             (an orbiting user, a resized window).
         smoothing: time constant (s) of the sideways and vertical easing; 0 snaps.
         zoom_smoothing: time constant (s) of the easing in depth; 0 snaps.
+        slack: the share of the margin always kept clear, in [0, 1] (0: points may touch the
+            viewport's edge; 1: they always stay inside the margin).
     """
 
     def __init__(
@@ -251,6 +254,7 @@ class Follower:
         margin: float = 0.06,
         smoothing: float = 0.3,
         zoom_smoothing: float = 1.0,
+        slack: float = 0.5,
     ) -> None:
         _check(fov_y, aspect, viewport, margin)
         camera_basis(direction, up)
@@ -262,7 +266,10 @@ class Follower:
         self.direction = np.asarray(direction, dtype=float).copy()
         self.up = np.asarray(up, dtype=float).copy()
         self.viewport = FULL_VIEWPORT if viewport is None else tuple(float(v) for v in viewport)
+        if not (np.isfinite(slack) and 0.0 <= slack <= 1.0):
+            raise FramingError(f"slack must be in [0, 1], got {slack}")
         self.smoothing, self.zoom_smoothing = float(smoothing), float(zoom_smoothing)
+        self.slack = float(slack)
         self.eye: NDArray[np.float64] | None = None
 
     def reset(self) -> None:
@@ -270,20 +277,16 @@ class Follower:
         self.eye = None
 
     def _inside(self, p: NDArray, eye: NDArray, s, u, f) -> bool:
-        ty, tx, _ = _check(self.fov_y, self.aspect, None, 0.0)
-        x0, y0, x1, y1 = self.viewport
+        ty, tx, (xl, xh, yl, yh) = _check(
+            self.fov_y, self.aspect, self.viewport, self.slack * self.margin
+        )
         q = p - eye
         depth = q @ f
         if np.any(depth <= 0):
             return False
         x = (q @ s) / (depth * tx)
         y = (q @ u) / (depth * ty)
-        return bool(
-            x.min() >= 2 * x0 - 1
-            and x.max() <= 2 * x1 - 1
-            and y.min() >= 1 - 2 * y1
-            and y.max() <= 1 - 2 * y0
-        )
+        return bool(x.min() >= xl and x.max() <= xh and y.min() >= yl and y.max() <= yh)
 
     def update(
         self,

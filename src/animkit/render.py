@@ -4,15 +4,17 @@ player, with no display.
 The renderer draws with OpenGL 3.3 through moderngl on an EGL context (Mesa's llvmpipe
 software rasteriser works headless). A frame is: a checkered floor (1 m tiles) with a planar
 ground shadow of the character, the skinned meshes (CPU skinning, :mod:`animkit.skinning`),
-and the skeleton as bones (cylinders) and joints (spheres). The camera frames everything the
-motion reaches unless one is given.
+and the skeleton as its real bones (cylinders) and joints (spheres). Meshes are drawn with the
+file's base colour factor and texture. By default the camera follows the character with the
+framing rule shared with the viewer (:mod:`animkit.framing`): fully in view, centred, at a
+steady size, whatever the units or how far the clip travels.
 
 The HTML output needs no renderer: a small canvas player with the joint positions embedded.
 """
 
 from __future__ import annotations
 
-import io
+import contextlib
 import json
 import os
 import sys
@@ -24,9 +26,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import AnimkitError
+from .framing import Follower, direction_from_angles, frame_points
 from .motion import KeyframeMotion, Motion
 
 __all__ = [
+    "BODY_COLOUR",
+    "BONE_COLOUR",
+    "CAMERA_MODES",
+    "JOINT_COLOUR",
+    "UP_AXES",
     "Camera",
     "RenderError",
     "Renderer",
@@ -35,6 +43,7 @@ __all__ = [
     "auto_camera",
     "render_motion",
     "skeleton_geometry",
+    "up_rotation",
     "write_html_player",
 ]
 
@@ -86,34 +95,40 @@ def auto_camera(
     elevation: float = 15.0,
     fov: float = 40.0,
     aspect: float = 4 / 3,
-    margin: float = 1.15,
+    margin: float = 0.06,
 ) -> Camera:
     """A camera that sees all ``points (..., 3)`` from the given azimuth (degrees about +Y,
-    0 = looking from +Z) and elevation."""
+    0 = looking from +Z) and elevation, centred, with ``margin`` (a fraction of the image
+    height) on every side: :func:`animkit.framing.frame_points`. With no finite point, a
+    camera on the origin."""
     p = np.asarray(points, dtype=float).reshape(-1, 3)
     p = p[np.all(np.isfinite(p), axis=1)]
     if p.size == 0:
         p = np.zeros((1, 3))
-    lo, hi = p.min(axis=0), p.max(axis=0)
-    centre = 0.5 * (lo + hi)
-    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-3)
-    half = np.deg2rad(fov) / 2
-    dist = margin * radius / np.sin(min(half, np.arctan(np.tan(half) * aspect)))
-    az, el = np.deg2rad(azimuth), np.deg2rad(elevation)
-    d = np.array([np.sin(az) * np.cos(el), np.sin(el), np.cos(az) * np.cos(el)])
-    return Camera(centre + dist * d, centre, fov)
+    eye, target = frame_points(
+        p,
+        fov_y=fov,
+        aspect=aspect,
+        direction=direction_from_angles(azimuth, elevation),
+        margin=margin,
+    )
+    return Camera(eye, target, fov)
 
 
 @dataclass
 class SceneMesh:
     """Triangles to draw: ``vertices (V, 3)``, ``normals (V, 3)``, ``faces (T, 3)``, an RGB
-    colour in [0, 1]; ``shadow`` casts the ground shadow."""
+    colour in [0, 1] (display values); ``shadow`` casts the ground shadow. With ``uvs (V, 2)``
+    (glTF convention: origin at the image's top-left) and ``texture (H, W, 3|4) uint8``, the
+    colour is the texture's times ``colour``."""
 
     vertices: NDArray
     normals: NDArray
     faces: NDArray
     colour: tuple[float, float, float] = BODY_COLOUR
     shadow: bool = True
+    uvs: NDArray | None = None
+    texture: NDArray | None = None
 
 
 @dataclass
@@ -212,14 +227,33 @@ _SPH = _unit_sphere()
 
 def skeleton_geometry(
     joints: NDArray,
-    parents: NDArray,
+    links: NDArray,
     radius: float,
     end_sites: NDArray | None = None,
     end_parents: NDArray | None = None,
+    *,
+    joints_shown: NDArray | None = None,
 ) -> tuple[SceneMesh, SceneMesh]:
-    """Bones (cylinders from each joint to its parent and end sites) and joints (spheres) as
-    meshes, for one posture: ``joints (J, 3)``."""
-    segs = [(joints[parents[j]], joints[j]) for j in range(len(joints)) if parents[j] >= 0]
+    """Bones and joints as meshes, for one posture.
+
+    Args:
+        joints: ``(J, 3)`` world joint positions.
+        links: ``(B, 2)`` ``(parent, child)`` joint indices of the bones to draw as cylinders
+            (:func:`animkit.body.bone_links`), or a ``(J,)`` parent array (-1 for roots: every
+            joint to its parent).
+        radius: bone radius, world units (joints get 1.6 times it).
+        end_sites, end_parents: ``(E, 3)`` end-site positions and ``(E,)`` their joints: a
+            bone from each joint to its end sites.
+        joints_shown: ``(K,)`` the joints to draw as spheres (default: all).
+    Returns:
+        ``(bones, joints)`` meshes.
+    """
+    lk = np.asarray(links, dtype=np.int64)
+    if lk.ndim == 1:  # a parent array
+        child = np.nonzero(lk >= 0)[0]
+        lk = np.stack([lk[child], child], axis=1)
+    lk = lk.reshape(-1, 2)
+    segs = [(joints[p], joints[c]) for p, c in lk]
     if end_sites is not None and len(end_sites):
         segs += [(joints[p], e) for p, e in zip(end_parents, end_sites, strict=True)]
     cv, cn, cf = _CYL
@@ -246,9 +280,10 @@ def skeleton_geometry(
         bones = SceneMesh(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3), int), BONE_COLOUR)
     sv, sf = _SPH
     r = 1.6 * radius
-    jv = (joints[:, None, :] + r * sv[None]).reshape(-1, 3)
-    jn = np.broadcast_to(sv, (len(joints), *sv.shape)).reshape(-1, 3)
-    jf = (sf[None] + (np.arange(len(joints)) * len(sv))[:, None, None]).reshape(-1, 3)
+    shown = joints if joints_shown is None else joints[np.asarray(joints_shown, dtype=np.int64)]
+    jv = (shown[:, None, :] + r * sv[None]).reshape(-1, 3)
+    jn = np.broadcast_to(sv, (len(shown), *sv.shape)).reshape(-1, 3)
+    jf = (sf[None] + (np.arange(len(shown)) * len(sv))[:, None, None]).reshape(-1, 3)
     return bones, SceneMesh(jv, jn, jf, JOINT_COLOUR)
 
 
@@ -261,12 +296,15 @@ uniform mat4 shadow;
 uniform int mode;
 in vec3 in_pos;
 in vec3 in_nrm;
+in vec2 in_uv;
 out vec3 v_nrm;
 out vec3 v_pos;
+out vec2 v_uv;
 void main() {
     vec4 p = vec4(in_pos, 1.0);
     if (mode == 2) p = shadow * p;
     v_nrm = in_nrm;
+    v_uv = in_uv;
     v_pos = p.xyz / p.w;
     gl_Position = mvp * p;
 }
@@ -278,8 +316,11 @@ uniform vec3 light;
 uniform int mode;
 uniform float tile;
 uniform vec3 eye;
+uniform int textured;
+uniform sampler2D tex;
 in vec3 v_nrm;
 in vec3 v_pos;
+in vec2 v_uv;
 out vec4 frag;
 void main() {
     if (mode == 1 || mode == 2) {
@@ -296,7 +337,9 @@ void main() {
     if (!gl_FrontFacing) n = -n;
     float d = max(dot(n, light), 0.0);
     float fill = 0.35 + 0.15 * max(dot(n, vec3(0.0, 1.0, 0.0)), 0.0);
-    frag = vec4(colour * (fill + 0.65 * d), 1.0);
+    vec3 albedo = colour;
+    if (textured == 1) albedo *= texture(tex, v_uv).rgb;
+    frag = vec4(albedo * (fill + 0.65 * d), 1.0);
 }
 """
 
@@ -324,6 +367,7 @@ class Renderer:
             raise RenderError(f"cannot create an EGL OpenGL context: {exc}") from None
         self.width, self.height = int(width), int(height)
         self.prog = self.ctx.program(vertex_shader=_VS, fragment_shader=_FS)
+        self._textures: dict[int, tuple[NDArray, object]] = {}
         self.fbo = self.ctx.simple_framebuffer((self.width, self.height), components=4)
         size = 200.0
         floor = np.array(
@@ -336,16 +380,44 @@ class Renderer:
         )
 
     def release(self) -> None:
+        for _, tex in self._textures.values():
+            tex.release()
+        self._textures.clear()
         self.ctx.release()
 
-    def _draw(self, verts, norms, faces, mode: int, colour=(1, 1, 1)):
+    def _texture(self, image: NDArray):
+        """The GL texture of an ``(H, W, 3|4) uint8`` image, uploaded once per renderer (the
+        image is kept referenced with it, so its id stays its own)."""
+        import moderngl
+
+        key = id(image)
+        if key not in self._textures:
+            img = np.ascontiguousarray(image, dtype=np.uint8)
+            h, w, c = img.shape
+            # the image's first row (glTF v = 0, its top) goes to t = 0
+            tex = self.ctx.texture((w, h), c, img.tobytes(), alignment=1)
+            tex.build_mipmaps()
+            tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            tex.repeat_x = tex.repeat_y = True
+            self._textures[key] = (image, tex)
+        return self._textures[key][1]
+
+    def _draw(self, verts, norms, faces, mode: int, colour=(1, 1, 1), uvs=None, texture=None):
         if len(faces) == 0:
             return
-        vbo = self.ctx.buffer(np.ascontiguousarray(np.c_[verts, norms], dtype="f4").tobytes())
+        textured = mode == 0 and texture is not None and uvs is not None
+        uv = np.asarray(uvs, float) if textured else np.zeros((len(verts), 2))
+        vbo = self.ctx.buffer(np.ascontiguousarray(np.c_[verts, norms, uv], dtype="f4").tobytes())
         ibo = self.ctx.buffer(np.ascontiguousarray(faces, dtype="i4").tobytes())
-        vao = self.ctx.vertex_array(self.prog, [(vbo, "3f 3f", "in_pos", "in_nrm")], ibo)
+        vao = self.ctx.vertex_array(
+            self.prog, [(vbo, "3f 3f 2f", "in_pos", "in_nrm", "in_uv")], ibo
+        )
         self.prog["mode"].value = mode
         self.prog["colour"].value = tuple(float(c) for c in colour)
+        self.prog["textured"].value = int(textured)
+        if textured:
+            self._texture(texture).use(location=0)
+            self.prog["tex"].value = 0
         vao.render()
         vao.release()
         vbo.release()
@@ -391,7 +463,7 @@ class Renderer:
                 if m.shadow:
                     self._draw(m.vertices, m.normals, m.faces, 2)
         for m in scene.meshes:
-            self._draw(m.vertices, m.normals, m.faces, 0, m.colour)
+            self._draw(m.vertices, m.normals, m.faces, 0, m.colour, m.uvs, m.texture)
         data = self.fbo.read(components=3, alignment=1)
         img = np.frombuffer(data, dtype=np.uint8).reshape(self.height, self.width, 3)
         return img[::-1].copy()
@@ -399,53 +471,153 @@ class Renderer:
 
 # ------------------------------------------------------------------------------ motions
 
+#: signed up axis of a file -> rotation (3, 3) taking it to +Y (column vectors: ``R @ p``)
+_UP_ROTATIONS = {
+    "y": np.eye(3),
+    "z": np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]]),  # -90 deg about X
+    "x": np.array([[0, -1.0, 0], [1.0, 0, 0], [0, 0, 1.0]]),  # +90 deg about Z
+    "-y": np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]]),  # 180 deg about X
+    "-z": np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]]),  # +90 deg about X
+    "-x": np.array([[0, 1.0, 0], [-1.0, 0, 0], [0, 0, 1.0]]),  # -90 deg about Z
+}
 
-@dataclass
-class _Subject:
-    """What to draw for one motion: its skeleton and, optionally, a skinned character."""
-
-    motion: Motion
-    character: object | None = None  # animkit.skinning.Character
+UP_AXES = tuple(_UP_ROTATIONS)
 
 
-def _subject_frames(
-    subject: _Subject, frames: NDArray, skeleton: bool, skin: bool, radius: float
-) -> Callable[[int], list[SceneMesh]]:
-    m = subject.motion
-    sk = m.skeleton
-    sub = m.sample(frames * m.frame_time) if len(frames) else m
-    fk = sub.forward_kinematics()
-    from .kinematics import end_site_positions
+def up_rotation(up: str | None) -> NDArray[np.float64]:
+    """``(3, 3)`` rotation taking a file's ``up`` axis (``"y"``, ``"z"``, ``"x"``, ``"-y"``,
+    ``"-z"``, ``"-x"``; ``None``: ``"y"``) to the renderer's +Y. ``"z"`` is the Blender/Z-up
+    convention ``(x, y, z) -> (x, z, -y)``.
 
-    es = end_site_positions(sk, fk)
-    skinned = None
-    if skin and subject.character is not None:
-        char = subject.character
-        skinned = []
-        for sm, bones in zip(char.meshes, char.bone_matrices(sub), strict=True):
-            mesh = sm.mesh.with_normals()
+    Raises:
+        RenderError: an unknown axis.
+    """
+    key = "y" if up is None else str(up).lower().lstrip("+")
+    if key not in _UP_ROTATIONS:
+        raise RenderError(f"up axis must be one of {', '.join(UP_AXES)}, got {up!r}")
+    return _UP_ROTATIONS[key].copy()
+
+
+def _body_parts(motion: Motion) -> tuple[NDArray, NDArray]:
+    """``(links (B, 2), body (K,))``: the real bones and the joints of the body (those on a
+    bone, and the joint carrying the body). A root that stays put while its child carries the
+    motion (Bandai's ``joint_Root``) is on neither list."""
+    from .body import body_root, bone_links
+
+    links = np.asarray(bone_links(motion), dtype=np.int64).reshape(-1, 2)
+    body = np.unique(np.concatenate([links.ravel(), [int(body_root(motion))]]))
+    return links, body
+
+
+def _material_of(mesh) -> tuple[tuple[float, float, float], NDArray | None, NDArray | None]:
+    """``(colour, uvs, texture)`` to draw a mesh with: the file's base colour factor (linear,
+    shown as sRGB) and base colour texture with its UVs; the built-in body colour for a mesh
+    with no material."""
+    mat = getattr(mesh, "material", None)
+    if mat is None:
+        return BODY_COLOUR, None, None
+    factor = np.asarray(getattr(mat, "base_color", (1.0, 1.0, 1.0, 1.0)), dtype=float)[:3]
+    factor = np.clip(np.nan_to_num(factor, nan=1.0), 0.0, 1.0)
+    colour = tuple(float(c) for c in _linear_to_srgb(factor))
+    tex = getattr(mat, "texture", None)
+    uvs = getattr(mesh, "uvs", None)
+    if tex is None or uvs is None or len(uvs) != len(mesh.vertices):
+        return colour, None, None
+    tex = np.asarray(tex)
+    if tex.ndim != 3 or tex.shape[2] not in (3, 4) or tex.dtype != np.uint8:
+        return colour, None, None
+    return colour, np.asarray(uvs, dtype=float), tex
+
+
+def _linear_to_srgb(c: NDArray) -> NDArray:
+    c = np.asarray(c, dtype=float)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
+
+
+class _Frames:
+    """The geometry of the frames to render, in the renderer's Y-up world: body joints, end
+    sites and skinned vertices per frame, the meshes to draw and the points to frame."""
+
+    def __init__(
+        self,
+        motion: Motion,
+        character: object | None,
+        frames: NDArray,
+        skeleton: bool,
+        skin: bool,
+        rotation: NDArray,
+    ) -> None:
+        from .kinematics import end_site_positions
+
+        m = motion
+        sk = m.skeleton
+        sub = m.sample(frames * m.frame_time) if len(frames) else m
+        fk = sub.forward_kinematics()
+        rot = np.asarray(rotation, dtype=float)
+        self.links, self.body = _body_parts(m)
+        self.positions = fk.positions @ rot.T  # (F, J, 3)
+        es = end_site_positions(sk, fk) @ rot.T  # (F, E, 3)
+        es_par = np.asarray(sk.end_site_parents, dtype=np.int64).reshape(-1)
+        keep = np.isin(es_par, self.body)
+        self.end_sites, self.end_parents = es[:, keep], es_par[keep]
+        self.skeleton = skeleton
+        self.skinned: list[tuple[NDArray, NDArray, NDArray, tuple, NDArray | None, NDArray | None]]
+        self.skinned = []
+        if skin and character is not None:
             from .skinning import linear_blend_skinning
 
-            pv, pn = linear_blend_skinning(
-                bones, sm.bone_indices, sm.bone_weights, mesh.vertices, mesh.normals
-            )
-            skinned.append((pv, pn, mesh.faces))
+            for sm, bones in zip(character.meshes, character.bone_matrices(sub), strict=True):
+                mesh = sm.mesh.with_normals()
+                pv, pn = linear_blend_skinning(
+                    bones, sm.bone_indices, sm.bone_weights, mesh.vertices, mesh.normals
+                )
+                colour, uvs, tex = _material_of(sm.mesh)
+                self.skinned.append((pv @ rot.T, pn @ rot.T, mesh.faces, colour, uvs, tex))
+        body = self.positions[:, self.body]
+        per_frame = np.ptp(body, axis=1) if body.shape[1] else np.zeros((len(body), 3))
+        # the size of the figure: its height, or a share of its widest extent (a lying body)
+        sizes = np.maximum(per_frame[:, 1], 0.3 * per_frame.max(axis=1)) if len(body) else [1.0]
+        self.size = float(np.median(sizes)) if len(sizes) else 1.0
+        if not np.isfinite(self.size) or self.size <= 0:
+            self.size = 1.0
+        self.radius = 0.012 * self.size
 
-    def at(k: int) -> list[SceneMesh]:
+    def __len__(self) -> int:
+        return len(self.positions)
+
+    def points(self, k: int) -> NDArray:
+        """``(N, 3)`` everything drawn in frame ``k`` that the camera must show."""
+        centres = np.concatenate([self.positions[k, self.body], self.end_sites[k]])
+        parts = [centres]
+        if self.skeleton:  # the joints' spheres: their extent along each axis
+            r = 1.6 * self.radius
+            parts += [centres + r * e for e in np.concatenate([np.eye(3), -np.eye(3)])]
+        parts += [pv[k] for pv, *_ in self.skinned]
+        return np.concatenate([p.reshape(-1, 3) for p in parts])
+
+    def lowest(self) -> float:
+        """The lowest height reached by anything drawn, over all frames."""
+        lo = [float(self.positions[:, self.body, 1].min())] if self.body.size else []
+        lo += [float(pv[..., 1].min()) for pv, *_ in self.skinned if pv.size]
+        return min(lo) if lo else 0.0
+
+    def meshes(self, k: int) -> list[SceneMesh]:
         out = []
-        if skinned is not None:
-            for pv, pn, f in skinned:
-                out.append(SceneMesh(pv[k], pn[k], f, BODY_COLOUR))
-        if skeleton:
+        for pv, pn, f, colour, uvs, tex in self.skinned:
+            out.append(SceneMesh(pv[k], pn[k], f, colour, uvs=uvs, texture=tex))
+        if self.skeleton:
             bones, joints = skeleton_geometry(
-                fk.positions[k], sk.parents, radius, es[k], sk.end_site_parents
+                self.positions[k],
+                self.links,
+                self.radius,
+                self.end_sites[k],
+                self.end_parents,
+                joints_shown=self.body,
             )
-            bones.shadow = skinned is None
+            bones.shadow = not self.skinned
             joints.shadow = False
             out += [bones, joints]
         return out
-
-    return at
 
 
 class _Progress:
@@ -469,6 +641,42 @@ class _Progress:
             sys.stderr.flush()
 
 
+def _write_output(output: str, write: Callable[[str], None]) -> None:
+    """Write a file atomically: ``write(tmp)`` fills a new file in the output's folder, which
+    then replaces ``output``. The file gets the mode the umask gives a new file (``0o666 &
+    ~umask``, like ``open(path, "w")``), or the mode of the file it replaces; every output
+    format is written this way. On failure the old file stays and the temporary is removed."""
+    path = os.path.abspath(output)
+    folder, base = os.path.split(path)
+    ext = os.path.splitext(base)[1]
+    for _ in range(100):
+        tmp = os.path.join(folder, f".{base}.{os.urandom(6).hex()}.tmp{ext}")
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            continue
+        os.close(fd)
+        break
+    else:  # pragma: no cover - 100 name collisions
+        raise RenderError(f"cannot create a temporary file next to {output}")
+    try:
+        write(tmp)
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        try:  # keep the permissions of the file being replaced
+            os.chmod(tmp, os.stat(path).st_mode & 0o7777)
+        except FileNotFoundError:
+            pass
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+CAMERA_MODES = ("follow", "fixed")
+
+
 def render_motion(
     motion: Motion | KeyframeMotion,
     output: str,
@@ -481,8 +689,11 @@ def render_motion(
     frames: Sequence[int] | None = None,
     sheet: int = 0,
     camera: Camera | None = None,
+    camera_mode: str = "follow",
     azimuth: float = 30.0,
     elevation: float = 15.0,
+    fov: float = 40.0,
+    up: str | None = None,
     progress: bool = True,
 ) -> str:
     """Render a motion to ``output`` (``.png``, ``.gif``, ``.mp4`` or ``.html``).
@@ -490,31 +701,49 @@ def render_motion(
     Args:
         motion: the motion (a keyframe motion is sampled at ``fps``, default 30).
         character: a :class:`~animkit.skinning.Character` whose skin to draw (the motion must
-            be of its skeleton).
-        skeleton, skin: what to draw.
+            be of its skeleton); meshes are drawn with their material's base colour factor
+            and base colour texture, or the built-in body colour when they have none.
+        skeleton, skin: what to draw. The skeleton is drawn as its real bones
+            (:func:`animkit.body.bone_links`): a root that stays put while its child carries
+            the body is not drawn.
         size: ``(width, height)`` pixels.
         fps: output frame rate for GIF/MP4/HTML (default: the motion's, at most 60).
         frames: frame indices to render (default: all, resampled to ``fps``).
         sheet: for PNG, a contact sheet of this many frames spread over the motion (0: one
             frame, the first of ``frames``).
-        camera: a fixed camera (default: framing every position the motion reaches).
+        camera: a fixed camera (overrides ``camera_mode``).
+        camera_mode: ``"follow"`` (default): the camera follows the character, keeping it
+            fully in view and centred at a steady size (:class:`animkit.framing.Follower`);
+            ``"fixed"``: one camera that frames everything the rendered frames reach.
+        azimuth, elevation: the view direction, degrees (see
+            :func:`animkit.framing.direction_from_angles`).
+        fov: vertical field of view, degrees.
+        up: the motion's (and character's) up axis, turned into +Y for drawing (``"z"`` for
+            Z-up files; see :func:`up_rotation`). ``None``: already Y-up.
+        progress: print progress on stderr for GIF/MP4.
     Returns:
-        the path written.
+        the path written. Every output format gets the same file mode (what the umask gives
+        a new file), written atomically.
+    Raises:
+        RenderError: a bad output extension, frame, camera mode or up axis; no OpenGL.
     """
-    from .io._atomic import atomic_write_bytes
-
     if isinstance(motion, KeyframeMotion):
         motion = motion.to_motion(fps or 30.0)
     ext = os.path.splitext(output)[1].lower()
     if ext not in (".png", ".gif", ".mp4", ".html"):
         raise RenderError(f"output must be .png, .gif, .mp4 or .html, got {output!r}")
+    if camera_mode not in CAMERA_MODES:
+        raise RenderError(f"camera mode must be 'follow' or 'fixed', got {camera_mode!r}")
+    rotation = up_rotation(up)
     out_fps = float(fps) if fps else min(motion.fps, 60.0)
     if frames is None:
         step = max(motion.fps / out_fps, 1e-9)
         idx = np.unique(np.round(np.arange(0, motion.num_frames, step)).astype(int))
         idx = idx[idx < motion.num_frames]
     else:
-        idx = np.asarray(frames, dtype=int)
+        idx = np.asarray(frames, dtype=int).reshape(-1)
+        if len(idx) == 0:
+            raise RenderError("no frames to render")
         if np.any((idx < 0) | (idx >= motion.num_frames)):
             raise RenderError(f"frame out of range for {motion.num_frames} frames")
     if ext == ".png":
@@ -523,43 +752,40 @@ def render_motion(
         else:
             idx = idx[:1]
     if ext == ".html":
-        write_html_player(motion, output, frames=idx, fps=out_fps)
+        write_html_player(motion, output, frames=idx, fps=out_fps, up=up, camera_mode=camera_mode)
         return output
     w, h = size
-    pos = motion.joint_positions()
-    height = float(np.ptp(pos[..., 1]).max()) if pos.size else 1.0
-    ext_all = np.ptp(pos.reshape(-1, 3), axis=0).max() if pos.size else 1.0
-    radius = 0.012 * max(height, 0.3 * ext_all, 1e-6)
-    subject = _Subject(motion, character)
-    draw = _subject_frames(subject, idx, skeleton, skin and character is not None, radius)
-    floor_y = float(np.min(pos[..., 1])) if pos.size else 0.0
-    if character is not None and skin:
-        floor_y = (
-            min(floor_y, float(min(np.min(v[..., 1]) for v in character.skin(motion[int(idx[0])]))))
-            if len(idx)
-            else floor_y
+    geo = _Frames(motion, character, idx, skeleton, skin and character is not None, rotation)
+    floor_y = geo.lowest()
+    tile = float(10 ** np.round(np.log10(geo.size / 1.7)))
+    framing = dict(fov_y=fov, aspect=w / h, direction=direction_from_angles(azimuth, elevation))
+    if camera is not None:
+        cameras: Callable[[int], Camera] = lambda k: camera  # noqa: E731
+    elif camera_mode == "fixed" or len(idx) == 1:
+        eye, target = frame_points(
+            np.concatenate([geo.points(k) for k in range(len(geo))]), **framing
         )
-    tile = 10 ** np.round(np.log10(max(height, 1e-6) / 1.7)) if height > 0 else 1.0
-    # frame the joints, the end sites (head top, fingertips) and, a little wider, the skin
-    framed = np.concatenate([pos[idx], motion.end_site_positions()[idx]], axis=1)
-    cams = camera or auto_camera(
-        framed,
-        azimuth,
-        elevation,
-        aspect=w / h,
-        margin=1.3 if character is not None and skin else 1.15,
-    )
+        fixed = Camera(eye, target, fov)
+        cameras = lambda k: fixed  # noqa: E731
+    else:
+        follower = Follower(**framing)
+        times = idx * motion.frame_time
+
+        def cameras(k: int) -> Camera:
+            dt = float(times[k] - times[k - 1]) if k else 0.0
+            eye, target = follower.update(geo.points(k), abs(dt))
+            return Camera(eye, target, fov)
+
     renderer = Renderer(w, h)
     images = []
     bar = _Progress(len(idx), progress and ext in (".gif", ".mp4"))
     try:
         for k in range(len(idx)):
-            scene = Scene(draw(k), floor=True, floor_y=floor_y, tile=float(tile))
-            images.append(renderer.render(scene, cams))
+            scene = Scene(geo.meshes(k), floor=True, floor_y=floor_y, tile=tile)
+            images.append(renderer.render(scene, cameras(k)))
             bar.update(k + 1)
     finally:
         renderer.release()
-    buf = io.BytesIO()
     if ext == ".png":
         from PIL import Image
 
@@ -570,34 +796,36 @@ def render_motion(
             for k, im in enumerate(images):
                 r, c = divmod(k, cols)
                 grid[r * h : (r + 1) * h, c * w : (c + 1) * w] = im
-            Image.fromarray(grid).save(buf, format="PNG")
+            picture = Image.fromarray(grid)
         else:
-            Image.fromarray(images[0]).save(buf, format="PNG")
+            picture = Image.fromarray(images[0])
+        _write_output(output, lambda tmp: picture.save(tmp, format="PNG"))
     elif ext == ".gif":
         from PIL import Image
 
         frames_pil = [
-            Image.fromarray(im).quantize(colors=128, method=Image.Quantize.MEDIANCUT)
+            Image.fromarray(im).quantize(colors=256, method=Image.Quantize.MAXCOVERAGE)
             for im in images
         ]
-        frames_pil[0].save(
-            buf,
-            format="GIF",
-            save_all=True,
-            append_images=frames_pil[1:],
-            duration=round(1000 / out_fps),
-            loop=0,
-        )
-    else:  # mp4
-        import tempfile
 
+        def write_gif(tmp: str) -> None:
+            frames_pil[0].save(
+                tmp,
+                format="GIF",
+                save_all=True,
+                append_images=frames_pil[1:],
+                duration=round(1000 / out_fps),
+                loop=0,
+            )
+
+        _write_output(output, write_gif)
+    else:  # mp4
         import imageio.v2 as imageio
 
-        fd, tmp = tempfile.mkstemp(suffix=".mp4", dir=os.path.dirname(os.path.abspath(output)))
-        os.close(fd)
-        try:
+        def write_mp4(tmp: str) -> None:
             with imageio.get_writer(
                 tmp,
+                format="FFMPEG",
                 fps=out_fps,
                 codec="libx264",
                 quality=7,
@@ -606,12 +834,8 @@ def render_motion(
             ) as wr:
                 for im in images:
                     wr.append_data(im)
-            os.replace(tmp, output)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        return output
-    atomic_write_bytes(output, buf.getvalue())
+
+        _write_output(output, write_mp4)
     return output
 
 
@@ -631,21 +855,34 @@ def write_html_player(
     frames: NDArray | None = None,
     fps: float = 30.0,
     size: tuple[int, int] = (800, 600),
+    up: str | None = None,
+    camera_mode: str = "follow",
 ) -> None:
     """A self-contained HTML page that plays the motion's skeleton offline (canvas 2D, no
-    libraries): play/pause, a scrubbing slider, drag to orbit."""
-    from .io._atomic import atomic_write_text
+    libraries): play/pause, a scrubbing slider, drag to orbit. It draws the real bones
+    (:func:`animkit.body.bone_links`), turns the ``up`` axis into +Y (see :func:`up_rotation`)
+    and follows the body (``camera_mode="follow"``) or frames all of it (``"fixed"``).
 
+    The page embeds ``{"joints", "parents", "links", "body", "frames", "num_frames",
+    "frame_time", "fps", "follow", "positions": [frame][joint][x, y, z]}`` (positions after the
+    up rotation) in ``<script id="data" type="application/json">``."""
+    if camera_mode not in CAMERA_MODES:
+        raise RenderError(f"camera mode must be 'follow' or 'fixed', got {camera_mode!r}")
+    rot = up_rotation(up)
     idx = np.arange(motion.num_frames) if frames is None else np.asarray(frames, dtype=int)
-    pos = motion.joint_positions()[idx]
+    pos = motion.joint_positions()[idx] @ rot.T
+    links, body = _body_parts(motion)
     data = {
         "title": motion.name,
         "joints": list(motion.skeleton.names),
         "parents": [int(p) for p in motion.skeleton.parents],
+        "links": links.tolist(),
+        "body": body.tolist(),
         "frames": [int(i) for i in idx],
         "num_frames": motion.num_frames,
         "frame_time": motion.frame_time,
         "fps": float(fps),
+        "follow": camera_mode == "follow",
         "positions": np.round(pos, 5).tolist(),
     }
     text = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
@@ -656,7 +893,13 @@ def write_html_player(
         .replace("__HEIGHT__", str(int(size[1])))
         .replace("__DATA__", text)
     )
-    atomic_write_text(output, html)
+    payload = html.encode("utf-8")
+
+    def write(tmp: str) -> None:
+        with open(tmp, "wb") as fh:
+            fh.write(payload)
+
+    _write_output(output, write)
 
 
 def _escape(s: str) -> str:

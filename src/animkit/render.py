@@ -551,7 +551,7 @@ class _Frames:
 
         m = motion
         sk = m.skeleton
-        sub = m.sample(frames * m.frame_time) if len(frames) else m
+        sub = m[np.asarray(frames, dtype=np.int64)] if len(frames) else m
         fk = sub.forward_kinematics()
         rot = np.asarray(rotation, dtype=float)
         self.links, self.body = _body_parts(m)

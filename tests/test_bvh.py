@@ -370,9 +370,9 @@ def test_load_options_scale_up(shared_data):
     conv = animkit.load(f, scale=0.1, up="z")
     from animkit.info import estimate_body_size
 
-    assert estimate_body_size(raw).up_axis == "Z"
+    assert estimate_body_size(raw).up_axis == "z"
     size = estimate_body_size(conv)
-    assert size.up_axis == "Y" and 1.0 < size.height < 2.3
+    assert size.up_axis == "y" and 1.0 < size.height < 2.3 and size.unit == "m"
 
 
 # ----------------------------------------------------------------------------- writing
@@ -436,3 +436,147 @@ def test_channel_value_formatting_keeps_significant_digits(precision):
     )
     with pytest.raises(ValueError, match="precision"):
         bvhio._format_rows(values, 0)
+
+
+# ------------------------------------------------ hierarchies from other writers (JOINT root)
+
+
+def _joint_rooted(text: str) -> str:
+    """The file as a common Python BVH writer writes it: the root as ``JOINT``, and every End
+    Site as a leaf ``JOINT <parent>_End { OFFSET ... CHANNELS 0 }``."""
+    import re
+
+    text = text.replace("\r\n", "\n")
+    text = re.sub(r"^(\s*)ROOT\b", r"\1JOINT", text, count=1, flags=re.M)
+    lines = text.split("\n")
+    out = []
+    stack = []  # joint names of the open blocks
+    i = 0
+    while i < len(lines):
+        ln = lines[i]
+        s = ln.strip()
+        if s.startswith("JOINT"):
+            stack.append(s.split(None, 1)[1])
+        if s.startswith("End Site"):
+            pad = ln[: len(ln) - len(ln.lstrip())]
+            block = []
+            i += 1
+            while lines[i].strip() != "}":
+                block.append(lines[i].strip())
+                i += 1
+            offset = next(b for b in block if b.startswith("OFFSET"))
+            out += [f"{pad}JOINT {stack[-1]}_End", f"{pad}{{", f"{pad}  {offset}"]
+            out += [f"{pad}  CHANNELS 0", f"{pad}}}"]
+            i += 1
+            continue
+        if s == "}" and stack:
+            stack.pop()
+        if s == "MOTION":
+            out += lines[i:]
+            break
+        out.append(ln)
+        i += 1
+    return "\n".join(out)
+
+
+@pytest.mark.parametrize(
+    "rel, toolbox",
+    [
+        ("bvh/bvh-toolbox/walk01.bvh", "bvh-toolbox_repo/walk01_pos.csv"),
+        (
+            "bvh/mocapbank_via_bvh-python/test_mocapbank.bvh",
+            "bvh_world_positions_bvhtoolbox/test_mocapbank_pos.csv",
+        ),
+    ],
+)
+def test_joint_rooted_file_with_channel_less_leaves(shared_data, tmp_path, rel, toolbox):
+    """Regression: a hierarchy starting with JOINT (leaves as CHANNELS 0 joints, no End Site)
+    was rejected ("JOINT outside a joint's block"); it reads, warns, and matches Blender."""
+    text = _joint_rooted((shared_data / rel).read_text())
+    assert "ROOT" not in text and "End Site" not in text
+    path = tmp_path / "joint_rooted.bvh"
+    path.write_text(text)
+    with pytest.warns(AnimkitWarning, match="starts with JOINT, not ROOT"):
+        motion = animkit.load(path)
+    ref = json.loads(
+        (shared_data / "reference/bvh_world_positions_blender" / f"{stem(rel)}.json").read_text()
+    )
+    names = list(motion.skeleton.names)
+    ours = motion.joint_positions()[ref["frames"]][:, [names.index(n) for n in ref["joints"]]]
+    height = motion_height(motion)
+    assert np.abs(ours - np.asarray(ref["positions"])).max() <= 1e-4 * height
+    # the leaf joints sit where the End Sites were (bvh-toolbox's <parent>_End columns)
+    header, data = _read_pos_csv(shared_data / "reference" / toolbox)
+    cols = [h[:-2] for h in header[1::3]]
+    ends = [n for n in cols if n.endswith("_End")]
+    assert ends and set(ends) <= set(names)
+    theirs = data[:, 1:].reshape(data.shape[0], -1, 3)[:, [cols.index(n) for n in ends]]
+    ours = motion.joint_positions()[:, [names.index(n) for n in ends]]
+    assert np.abs(ours - theirs).max() <= 1e-4 * height
+    assert motion.skeleton.num_end_sites == 0
+
+
+# ------------------------------------------------- writing angles that are not the file's own
+
+
+def _sweep_motion(shared_data, frames=151):
+    """walk01 (ZXY joints) with its RightArm sweeping X from 0 to 150 degrees (plus some Z and
+    Y), and the root spinning a full turn about Y: rotations made with scipy."""
+    from scipy.spatial.transform import Rotation
+
+    src = animkit.load(shared_data / "bvh/bvh-toolbox/walk01.bvh")
+    f = min(frames, src.num_frames)
+    t = np.linspace(0.0, 1.0, f)
+    sweep = np.stack([20 * np.sin(3 * t), 150 * t, 15 * np.cos(2 * t)], axis=1)  # Z, X, Y
+    rots = np.array(src.rotations[:f])
+    j = src.skeleton.index("RightArm")
+    xyzw = Rotation.from_euler("ZXY", sweep, degrees=True).as_quat()
+    rots[:, j] = xyzw[:, [3, 0, 1, 2]]
+    spin = Rotation.from_euler("ZXY", np.stack([0 * t, 10 * t, 360 * t], 1), degrees=True)
+    rots[:, 0] = spin.as_quat()[:, [3, 0, 1, 2]]
+    motion = animkit.Motion(
+        src.skeleton,
+        rots,
+        np.array(src.root_positions[:f]),
+        src.frame_time,
+        translations=None if src.translations is None else np.array(src.translations[:f]),
+    )
+    assert motion.source is None  # no file angles to reproduce
+    return motion, j
+
+
+def test_written_euler_curves_are_smooth_and_exact(shared_data, tmp_path):
+    """Regression: past 90 degrees of X a ZXY joint was written with 180-degree jumps in Z and
+    Y (np.unwrap fixes 360-degree wraps, not the (a+180, 180-b, c+180) branch switch)."""
+    from scipy.spatial.transform import Rotation
+
+    motion, j = _sweep_motion(shared_data)
+    out = tmp_path / "sweep.bvh"
+    animkit.save(motion, out)
+    back = animkit.load(out)
+    values = back.source.channel_values
+    sk = back.skeleton
+    col = 0
+    for k, joint in enumerate(sk.joints):
+        chans = list(joint.channels)
+        rot = [c for c in chans if c.endswith("rotation")]
+        cols = [col + i for i, c in enumerate(chans) if c.endswith("rotation")]
+        col += len(chans)
+        if len(rot) != 3:
+            continue
+        ang = values[:, cols]
+        order = "".join(c[0] for c in rot)
+        want = Rotation.from_quat(np.asarray(motion.rotations[:, k])[:, [1, 2, 3, 0]])
+        # smooth: no frame-to-frame step above a few degrees more than the joint turned
+        # (the sweep turns 1 degree a frame; a branch switch jumps 180)
+        turned = np.degrees((want[1:] * want[:-1].inv()).magnitude())
+        steps = np.abs(np.diff(ang, axis=0)).max(axis=1)
+        assert np.all(steps <= np.maximum(5.0, 3.0 * turned)), (joint.name, steps.max())
+        # exact: scipy's intrinsic rotations of the written angles are the motion's rotations
+        got = Rotation.from_euler(order.upper(), ang, degrees=True)
+        assert np.degrees((got * want.inv()).magnitude()).max() < 1e-3, joint.name
+    # the swept joint's X angle runs on past 90 degrees to 150 (the case that used to flip)
+    xcol = sum(len(jt.channels) for jt in sk.joints[:j]) + list(sk.joints[j].channels).index(
+        "Xrotation"
+    )
+    assert values[-1, xcol] == pytest.approx(150.0, abs=1e-3)

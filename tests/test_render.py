@@ -74,6 +74,10 @@ def pinhole(points, eye, target, width, height, fov=40.0, up=(0.0, 1.0, 0.0)):
     return np.c_[(ndc[:, 0] + 1) / 2 * width, (1 - ndc[:, 1]) / 2 * height]
 
 
+def cam_args(eye, target) -> list[str]:
+    return ["--eye=" + ",".join(map(str, eye)), "--target=" + ",".join(map(str, target))]
+
+
 def read_png(path) -> np.ndarray:
     return np.asarray(Image.open(path).convert("RGB"))
 
@@ -128,7 +132,7 @@ def test_skeleton_only_from_bvh(shared_data, tmp_path, capsys):
         target = pos[frame].mean(axis=0)
         eye = target + np.array([30.0, 12.0, 45.0])  # the actor is about 27 units tall
         out = tmp_path / f"cmu{frame}.png"
-        cam = ["--eye", ",".join(map(str, eye)), "--target", ",".join(map(str, target))]
+        cam = cam_args(eye, target)
         run(["render", path, "-o", str(out), "--frames", str(frame), "--size", "320x240", *cam])
         img = read_png(out)
         got = bbox(blue_pixels(img) | figure_pixels(img))
@@ -243,7 +247,7 @@ def test_static_root_is_not_drawn_as_a_bone(shared_data, tmp_path, capsys):
     eye = pos[root] + np.array([600.0, 250.0, -250.0])
     target = 0.5 * (pos[root] + pos[hips])
     out = tmp_path / "b.png"
-    cam = ["--eye", ",".join(map(str, eye)), "--target", ",".join(map(str, target))]
+    cam = cam_args(eye, target)
     run(["render", src, "-o", str(out), "--frames", "0", "--size", "320x240", *cam], capsys)
     img = read_png(out)
     mask = blue_pixels(img) | figure_pixels(img)
@@ -385,3 +389,114 @@ def test_failed_write_keeps_the_old_file(tmp_path, monkeypatch):
     render_motion(animkit.load("builtin:idle"), str(out), size=(64, 48), fps=5, progress=False)
     assert out.read_bytes()[4:8] == b"ftyp"
     assert out.stat().st_mode & 0o777 == 0o640  # a replaced file keeps its mode
+
+
+def glb_document(path) -> tuple[dict, bytes]:
+    """The JSON and BIN chunks of a .glb, read here (not by animkit's loader)."""
+    import struct
+
+    raw = open(path, "rb").read()
+    (n,) = struct.unpack("<I", raw[12:16])
+    return json.loads(raw[20 : 20 + n]), raw[20 + n + 8 :]
+
+
+def srgb(c):
+    c = np.asarray(c, float)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
+
+
+def hsv(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Hue (degrees), saturation, value of ``(N, 3)`` uint8 colours."""
+    a = rgb.astype(float) / 255
+    mx, mn = a.max(-1), a.min(-1)
+    d = np.where(mx - mn > 0, mx - mn, 1)
+    r, g, b = a[:, 0], a[:, 1], a[:, 2]
+    h = np.where(mx == r, (g - b) / d % 6, np.where(mx == g, (b - r) / d + 2, (r - g) / d + 4))
+    return 60 * h, (mx - mn) / np.maximum(mx, 1e-9), mx
+
+
+def silhouette(verts, faces, eye, target, width, height, erode=2) -> np.ndarray:
+    """Pixels covered by the projected triangles, shrunk by ``erode`` pixels."""
+    from PIL import ImageDraw, ImageFilter
+
+    px = pinhole(verts, eye, target, width, height)
+    im = Image.new("L", (width, height), 0)
+    draw = ImageDraw.Draw(im)
+    for tri in faces:
+        draw.polygon([tuple(px[i]) for i in tri], fill=255)
+    if erode:
+        im = im.filter(ImageFilter.MinFilter(2 * erode + 1))
+    return np.asarray(im) > 0
+
+
+def posed_mesh(path):
+    char = animkit.load(path)
+    clip = char.motions[0]
+    pose = clip.posture_at(0.0) if hasattr(clip, "posture_at") else clip.to_motion(30)[0]
+    sm = char.meshes[0]
+    verts = char.skin(pose)[0]
+    return char, sm.mesh, verts
+
+
+def camera_for(verts) -> tuple[np.ndarray, np.ndarray]:
+    lo, hi = verts.min(axis=0), verts.max(axis=0)
+    size = np.linalg.norm(hi - lo)
+    target = (lo + hi) / 2
+    return target + size * np.array([0.9, 0.45, 1.3]), target
+
+
+@needs_gl
+def test_fox_is_drawn_with_its_texture(shared_data, tmp_path, capsys):
+    path = shared_data / "gltf/khronos_via_bevy/Fox.glb"
+    doc, blob = glb_document(path)
+    view = doc["bufferViews"][doc["images"][0]["bufferView"]]
+    start = view.get("byteOffset", 0)
+    import io
+
+    texture = np.asarray(
+        Image.open(io.BytesIO(blob[start : start + view["byteLength"]])).convert("RGB")
+    )
+    _, mesh, verts = posed_mesh(path)
+    # the texture's colours over the fox's surface (at its vertices' UVs, top-left origin)
+    th, tw = texture.shape[:2]
+    uv = mesh.uvs
+    texels = texture[
+        np.clip((uv[:, 1] * th).astype(int), 0, th - 1),
+        np.clip((uv[:, 0] * tw).astype(int), 0, tw - 1),
+    ]
+    h_t, s_t, v_t = hsv(texels)
+    white_t = np.mean((s_t < 0.15) & (v_t > 0.6))
+    hue_t = np.median(h_t[s_t > 0.4])
+    assert white_t > 0.15  # white fur: the built-in orange has none
+    eye, target = camera_for(verts)
+    out = tmp_path / "fox.png"
+    cam = cam_args(eye, target)
+    run(["render", str(path), "-o", str(out), "--frames", "0", "--size", "320x240", *cam], capsys)
+    img = read_png(out)
+    inside = silhouette(verts, mesh.faces, eye, target, 320, 240)
+    assert inside.sum() > 2000
+    h, s, v = hsv(img[inside])
+    # from this side little of the white belly and chin shows, but some does (the built-in
+    # colour has saturation 0.63 everywhere), and the fur's orange is the texture's
+    white = np.mean((s < 0.15) & (v > 0.6))
+    assert white > 0.005, (white, white_t)
+    assert abs(np.median(h[s > 0.4]) - hue_t) < 5, (np.median(h[s > 0.4]), hue_t)
+
+
+@needs_gl
+def test_base_colour_factor(shared_data, tmp_path, capsys):
+    """RiggedSimple has no texture, only baseColorFactor (linear): drawn as its sRGB colour."""
+    path = shared_data / "gltf/khronos_via_delfem2/RiggedSimple.glb"
+    doc, _ = glb_document(path)
+    factor = doc["materials"][0]["pbrMetallicRoughness"]["baseColorFactor"][:3]
+    want = srgb(factor)
+    _, mesh, verts = posed_mesh(path)
+    eye, target = camera_for(verts)
+    out = tmp_path / "simple.png"
+    cam = cam_args(eye, target)
+    run(["render", str(path), "-o", str(out), "--frames", "0", "--size", "240x240", *cam], capsys)
+    px = read_png(out)[silhouette(verts, mesh.faces, eye, target, 240, 240)].astype(float)
+    assert len(px) > 1000
+    px = px[px.max(axis=1) < 250]  # shading scales all channels alike until one clips
+    ratio = np.median(px / px.max(axis=1, keepdims=True), axis=0)
+    assert np.allclose(ratio, want / want.max(), atol=0.04), (ratio, want / want.max())

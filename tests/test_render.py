@@ -500,3 +500,40 @@ def test_base_colour_factor(shared_data, tmp_path, capsys):
     px = px[px.max(axis=1) < 250]  # shading scales all channels alike until one clips
     ratio = np.median(px / px.max(axis=1, keepdims=True), axis=0)
     assert np.allclose(ratio, want / want.max(), atol=0.04), (ratio, want / want.max())
+
+
+@pytest.mark.skipif(
+    __import__("animkit.viewer.browser", fromlist=["x"]).chromium_path() is None,
+    reason="needs Debian's chromium",
+)
+@pytest.mark.parametrize(
+    "rel", ["bvh/cmu_cgspeed_delfem2/walk.bvh", "bvh/bandai_namco/dataset-2_run_normal_001.bvh"]
+)
+def test_html_player_follows_the_character(shared_data, tmp_path, capsys, rel):
+    """In a browser, at five moments, the bones lie inside the canvas and span a quarter of
+    its height (the old page framed the whole path: a tiny figure)."""
+    from playwright.sync_api import sync_playwright
+
+    from animkit.viewer.browser import launch_chromium
+
+    out = tmp_path / "p.html"
+    run(["render", str(shared_data / rel), "-o", str(out), "--fps", "10"], capsys)
+    errors = []
+    with sync_playwright() as p:
+        browser = launch_chromium(p)
+        try:
+            page = browser.new_page(viewport={"width": 900, "height": 700})
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(out.as_uri())
+            n = int(page.evaluate("D.frames.length"))
+            for k in np.linspace(0, n - 1, 5).round().astype(int):
+                page.evaluate(f"slider.value = {k}; slider.oninput();")
+                shot = page.locator("#c").screenshot()
+                img = np.asarray(Image.open(__import__("io").BytesIO(shot)).convert("RGB"))
+                x0, y0, x1, y1 = bbox(blue_pixels(img))
+                h, w = img.shape[:2]
+                assert x0 > 0 and y0 > 0 and x1 < w - 1 and y1 < h - 1, (k, (x0, y0, x1, y1))
+                assert y1 - y0 >= h / 4, (k, (x0, y0, x1, y1), h)
+        finally:
+            browser.close()
+    assert not errors

@@ -4,7 +4,8 @@
 
 One core: Mesa's llvmpipe is limited to one thread (LP_NUM_THREADS=1) and BLAS too. Prints the
 time per frame of the whole job (CPU skinning, geometry upload, drawing, read-back) next to the
-drawing alone, and the matplotlib floor (the slow fallback) on a few frames.
+drawing alone, the follow camera's framing (animkit.framing.Follower over the skinned vertices)
+and the matplotlib floor (the slow fallback) on a few frames.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from animkit.data import load_character  # noqa: E402
+from animkit.framing import Follower, direction_from_angles  # noqa: E402
 from animkit.render import Renderer, Scene, SceneMesh, auto_camera  # noqa: E402
 from animkit.skinning import linear_blend_skinning  # noqa: E402
 
@@ -73,24 +75,31 @@ def main(argv=None) -> int:
         bones[:1], sm.bone_indices, sm.bone_weights, mesh.vertices, mesh.normals
     )
     r.render(Scene([SceneMesh(v[0], n[0], mesh.faces)]), cam)
+    follower = Follower(fov_y=40.0, aspect=w / h, direction=direction_from_angles(30, 15))
     t_total = []
     t_draw = []
+    t_frame = []
     for k in range(len(bones)):
         t0 = time.perf_counter()
         v, n = linear_blend_skinning(
             bones[k : k + 1], sm.bone_indices, sm.bone_weights, mesh.vertices, mesh.normals
         )
         scene = Scene([SceneMesh(v[0], n[0], mesh.faces)])
+        tf = time.perf_counter()
+        follower.update(v[0], 1 / 60)
         t1 = time.perf_counter()
         r.render(scene, cam)
         t2 = time.perf_counter()
         t_total.append(t2 - t0)
         t_draw.append(t2 - t1)
+        t_frame.append(t1 - tf)
     r.release()
     tt, td = np.median(t_total), np.median(t_draw)
     print(f"{'':28s} {'ms / frame':>12s} {'frames / s':>12s}")
     print(f"{'animkit (skin + draw)':28s} {tt * 1e3:12.2f} {1 / tt:12.1f}")
     print(f"{'  drawing + read-back only':28s} {td * 1e3:12.2f} {1 / td:12.1f}")
+    tf = np.median(t_frame)
+    print(f"{'  follow-camera framing':28s} {tf * 1e3:12.2f} {1 / tf:12.1f}")
     try:
         import matplotlib  # noqa: F401
 

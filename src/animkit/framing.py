@@ -115,23 +115,33 @@ def _points(points: ArrayLike) -> NDArray[np.float64]:
 
 def _centre_axis(a: NDArray, depth: NDArray, t: float, lo: float, hi: float) -> float:
     """The eye coordinate ``e`` along one image axis that centres the projections
-    ``(a - e) / (depth * t)`` of the points in ``[lo, hi]``: ``max + min = lo + hi``. The sum is
-    strictly decreasing in ``e``, so bisection finds it (to the last bits)."""
+    ``q_i(e) = (a_i - e) / (depth_i * t)`` of the points in ``[lo, hi]``: ``max + min = lo +
+    hi``. The sum is piecewise linear and strictly decreasing in ``e``: Newton steps on the
+    current extreme pair (exact once the pair stops changing), kept inside a shrinking
+    bracket and falling back to bisection."""
     c = 0.5 * (lo + hi)
-    g = a - c * t * depth  # at e = g_i point i projects exactly on the centre
-    left, right = float(g.min()), float(g.max())
+    w = 1.0 / (depth * t)  # q_i = (a_i - e) * w_i
+    g = a - c / w  # at e = g_i point i projects exactly on the centre
+    left, right = float(g.min()), float(g.max())  # f(left) >= 0 >= f(right)
     if right - left <= 0:
         return left
-    for _ in range(200):
-        mid = 0.5 * (left + right)
-        if mid <= left or mid >= right:
-            break
-        q = (a - mid) / (depth * t)
-        if q.max() + q.min() > 2 * c:
-            left = mid
+    e = 0.5 * (left + right)
+    for _ in range(100):
+        q = (a - e) * w
+        i, j = int(np.argmax(q)), int(np.argmin(q))
+        f = float(q[i] + q[j] - 2 * c)
+        if f == 0.0:
+            return e
+        if f > 0:
+            left = e
         else:
-            right = mid
-    return 0.5 * (left + right)
+            right = e
+        # the root if the extreme pair stays the same
+        step = (a[i] * w[i] + a[j] * w[j] - 2 * c) / (w[i] + w[j])
+        if step == e or right - left <= 4 * np.finfo(float).eps * max(abs(left), abs(right)):
+            return float(step) if left <= step <= right else e
+        e = float(step) if left < step < right else 0.5 * (left + right)
+    return e
 
 
 def frame_points(
@@ -169,9 +179,14 @@ def frame_points(
     Raises:
         FramingError: no finite point, or invalid parameters.
     """
-    ty, tx, (xl, xh, yl, yh) = _check(fov_y, aspect, viewport, margin)
-    s, u, f = camera_basis(direction, up)
-    p = _points(points)
+    ty, tx, rect = _check(fov_y, aspect, viewport, margin)
+    return _frame(_points(points), ty, tx, rect, *camera_basis(direction, up))
+
+
+def _frame(p: NDArray, ty: float, tx: float, rect: NDArray, s: NDArray, u: NDArray, f: NDArray):
+    """:func:`frame_points` on checked input: finite ``p (N, 3)``, the tangents of the half
+    fields of view, the normalised rectangle and the camera axes."""
+    xl, xh, yl, yh = rect
     a, b, z = p @ s, p @ u, p @ f
     extent = float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
     if extent <= 1e-12 * (1.0 + float(np.abs(p).max())):
@@ -315,16 +330,9 @@ class Follower:
         if not (np.isfinite(dt) and dt >= 0):
             raise FramingError(f"dt must be >= 0 seconds, got {dt}")
         p = _points(points)
-        ideal_eye, ideal_target = frame_points(
-            p,
-            fov_y=self.fov_y,
-            aspect=self.aspect,
-            direction=self.direction,
-            up=self.up,
-            viewport=self.viewport,
-            margin=self.margin,
-        )
         s, u, f = camera_basis(self.direction, self.up)
+        ty, tx, rect = _check(self.fov_y, self.aspect, self.viewport, self.margin)
+        ideal_eye, ideal_target = _frame(p, ty, tx, rect, s, u, f)
         if self.eye is None:
             self.eye = ideal_eye
             return ideal_eye.copy(), ideal_target

@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -330,7 +331,9 @@ def test_info_json(shared_data, rel, capsys):
     doc = json.loads(captured.out)
     assert set(doc) == {"up", "height", "units", "frames", "fps", "joints"}
     assert (doc["up"], doc["units"]) == MANIFEST_UP_UNITS[rel]
-    obj = animkit.load(shared_data / rel)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", animkit.AnimkitWarning)
+        obj = animkit.load(shared_data / rel)
     motion = obj if isinstance(obj, animkit.Motion) else obj.motions[0].to_motion(None)
     assert doc["frames"] == motion.num_frames
     assert doc["fps"] == pytest.approx(motion.fps)

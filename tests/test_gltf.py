@@ -138,7 +138,8 @@ def test_bvh_played_on_skinned_mesh(shared_data):
     """delfem2's mesh carries the CMU joint names: a CMU BVH binds to it by name."""
     char = load_quiet(shared_data / "gltf/delfem2/rig_transfer_from_bvh.glb")
     walk = animkit.load(shared_data / "bvh/cmu_cgspeed_delfem2/walk.bvh")
-    bound = char.bind(walk)
+    with pytest.warns(AnimkitWarning, match=r"1 of 32 joints .* rest pose: walk$"):
+        bound = char.bind(walk)  # the rig's scene root node 'walk' is no BVH joint
     assert bound.skeleton is char.skeleton and bound.num_frames == walk.num_frames
     verts = char.skin(bound[::40])[0]
     assert np.all(np.isfinite(verts))

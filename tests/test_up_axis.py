@@ -156,3 +156,19 @@ def test_accepts_postures_characters_and_keyframe_clips(shared_data):
     assert detect_up(char.rest_posture) == "y"
     m = _load(shared_data / "bvh/makehuman/walk1.bvh")
     assert detect_up(m.posture(0)) == "z"
+
+
+@pytest.mark.parametrize("up", ["x", "z", "-x", "-y", "-z"])
+def test_every_detected_axis_converts_upright(tmp_path, up):
+    # the advice `--up AXIS` that info gives must stand the body up (signed axes included)
+    from animkit import editing
+    from animkit.info import describe_motion
+
+    walk = animkit.load("builtin:walk")
+    to_file = editing.up_axis_matrix(up).T  # the file's axes: its `up` is animkit's +Y
+    f = editing.transform(walk, to_file)
+    assert detect_up(f) == up
+    assert f"--up {up}" in describe_motion(f, "walk.bvh", "bvh").text()
+    back = editing.convert(f, up=up)
+    assert detect_up(back) == "y"
+    assert np.allclose(back.joint_positions(), walk.joint_positions(), atol=1e-9)

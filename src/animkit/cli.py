@@ -418,8 +418,8 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--scale", type=float, help="multiply every length (0.01: cm -> m)")
         sp.add_argument(
             "--up",
-            choices=["x", "y", "z"],
-            help="the input's up axis, turned into +Y (z: Z-up files)",
+            choices=["x", "y", "z", "-x", "-y", "-z"],
+            help="the input's up axis, turned into +Y (z: Z-up files; -y: upside down)",
         )
 
     sp = sub.add_parser(

@@ -109,7 +109,7 @@ def _up_line(size: BodySize) -> str:
         return "Y"
     if up in ("x", "z"):
         return f"{up.upper()} (not Y-up: convert with --up {up})"
-    return f"{up.upper()} (upside down or lying along {up[-1].upper()}: --up cannot turn it)"
+    return f"{up.upper()} (upside down or lying along {up[-1].upper()}: convert with --up {up})"
 
 
 @dataclass

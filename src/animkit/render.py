@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import AnimkitError
+from .errors import AnimkitError, MotionError
 from .framing import Follower, direction_from_angles, frame_points
 from .motion import KeyframeMotion, Motion
 
@@ -471,17 +471,7 @@ class Renderer:
 
 # ------------------------------------------------------------------------------ motions
 
-#: signed up axis of a file -> rotation (3, 3) taking it to +Y (column vectors: ``R @ p``)
-_UP_ROTATIONS = {
-    "y": np.eye(3),
-    "z": np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]]),  # -90 deg about X
-    "x": np.array([[0, -1.0, 0], [1.0, 0, 0], [0, 0, 1.0]]),  # +90 deg about Z
-    "-y": np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]]),  # 180 deg about X
-    "-z": np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]]),  # +90 deg about X
-    "-x": np.array([[0, 1.0, 0], [-1.0, 0, 0], [0, 0, 1.0]]),  # -90 deg about Z
-}
-
-UP_AXES = tuple(_UP_ROTATIONS)
+UP_AXES = ("y", "z", "x", "-y", "-z", "-x")
 
 
 def up_rotation(up: str | None) -> NDArray[np.float64]:
@@ -492,10 +482,12 @@ def up_rotation(up: str | None) -> NDArray[np.float64]:
     Raises:
         RenderError: an unknown axis.
     """
-    key = "y" if up is None else str(up).lower().lstrip("+")
-    if key not in _UP_ROTATIONS:
-        raise RenderError(f"up axis must be one of {', '.join(UP_AXES)}, got {up!r}")
-    return _UP_ROTATIONS[key].copy()
+    from .editing import up_axis_matrix
+
+    try:
+        return up_axis_matrix("y" if up is None else up).copy()
+    except MotionError:
+        raise RenderError(f"up axis must be one of {', '.join(UP_AXES)}, got {up!r}") from None
 
 
 def _body_parts(motion: Motion) -> tuple[NDArray, NDArray]:

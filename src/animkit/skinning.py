@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels, kinematics
+from ._arrays import frozen
 from .errors import AnimkitError, AnimkitWarning, MotionError
 from .motion import KeyframeMotion, Motion, Posture
 from .rotations import matrix_to_quat, quat_conjugate, quat_mul
@@ -62,16 +63,8 @@ class SkinningError(AnimkitError, ValueError):
 
 
 def _ro(a: ArrayLike, dtype, shape_tail: tuple[int, ...] | None, what: str) -> NDArray:
-    arr = np.array(a, dtype=dtype, copy=True)
-    if shape_tail is not None and (arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail):
-        raise SkinningError(
-            f"{what} must have shape (n, {', '.join(map(str, shape_tail))}), got {arr.shape}"
-        )
-    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr))[0]
-        raise SkinningError(f"{what} has a non-finite value at {tuple(int(i) for i in bad)}")
-    arr.setflags(write=False)
-    return arr
+    shape = None if shape_tail is None else (None, *shape_tail)
+    return frozen(a, shape, what, dtype=dtype, error=SkinningError)
 
 
 def vertex_normals(vertices: ArrayLike, faces: ArrayLike) -> NDArray[np.float64]:

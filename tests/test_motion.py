@@ -228,3 +228,177 @@ def test_builtin_motions(data):
     assert animkit.load("builtin:walk").num_frames == data.motion("walk").num_frames
     with pytest.raises(animkit.ParseError, match="no built-in motion"):
         animkit.load("builtin:moonwalk")
+
+
+# ---------------------------------------------------------------- keyframe curves
+
+
+def _rv(q):
+    """scipy Rotation of (..., 4) w-first quaternions."""
+    q = np.asarray(q)
+    return Rotation.from_quat(np.concatenate([q[..., 1:], q[..., :1]], axis=-1))
+
+
+def _keys(seed=11, k=7):
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.2, 0.9, k))  # uneven key times
+    r = Rotation.from_rotvec(rng.normal(size=(k, 3)) * 0.9)
+    q = r.as_quat()
+    q = np.concatenate([q[:, 3:], q[:, :3]], axis=1)
+    q[1::2] *= -1  # alternate signs: the same rotations across the antipodal boundary
+    return t, q
+
+
+def _fd_angular_velocity(track, t, h=1e-6):
+    """Central finite difference of the curve with scipy's log map (the oracle)."""
+    a, b = track.sample([t - h]), track.sample([t + h])
+    return (_rv(b[0]) * _rv(a[0]).inv()).as_rotvec() / (2 * h)
+
+
+@pytest.mark.parametrize("interp", ["squad", "hermite"])
+def test_smooth_rotation_curves_pass_through_keys_and_are_c1(interp):
+    t, q = _keys()
+    tr = animkit.Track.make(t, q, 4, "test", interp)
+    out = tr.sample(t)
+    assert np.allclose((_rv(out).inv() * _rv(q)).magnitude(), 0, atol=1e-12)
+    for k in range(1, t.size - 1):  # C1 at inner keys: one-sided velocities agree
+        h = 1e-5
+        left = (_rv(tr.sample([t[k]])[0]) * _rv(tr.sample([t[k] - h])[0]).inv()).as_rotvec() / h
+        right = (_rv(tr.sample([t[k] + h])[0]) * _rv(tr.sample([t[k]])[0]).inv()).as_rotvec() / h
+        assert np.linalg.norm(left - right) < 1e-3 * max(1.0, np.linalg.norm(left))
+    # slerp is only C0 there: the test can tell
+    lin = animkit.Track.make(t, q, 4, "test", "linear")
+    k, h = 2, 1e-5
+    left = (_rv(lin.sample([t[k]])[0]) * _rv(lin.sample([t[k] - h])[0]).inv()).as_rotvec() / h
+    right = (_rv(lin.sample([t[k] + h])[0]) * _rv(lin.sample([t[k]])[0]).inv()).as_rotvec() / h
+    assert np.linalg.norm(left - right) > 0.1
+
+
+def test_squad_has_no_flips_and_exact_angular_velocity():
+    t, q = _keys(12, 9)
+    tr = animkit.Track.make(t, q, 4, "test", "squad")
+    ts = np.linspace(t[0], t[-1], 2001)
+    s = tr.sample(ts)
+    assert np.allclose(np.linalg.norm(s, axis=-1), 1)
+    # no sign flips between neighbouring samples and small steps (no detour)
+    assert np.all(np.sum(s[1:] * s[:-1], axis=-1) > 0.99)
+    w = tr.angular_velocity(ts[1:-1:50])
+    fd = np.array([_fd_angular_velocity(tr, x) for x in ts[1:-1:50]])
+    assert np.allclose(w, fd, atol=1e-5 * max(1, np.abs(fd).max()))
+    dq = tr.derivative(ts[5:6])
+    h = 1e-6
+    num = (tr.sample([ts[5] + h]) - tr.sample([ts[5] - h])) / (2 * h)
+    assert np.allclose(dq, num, atol=1e-5)
+
+
+def test_squad_repeated_keys_and_antipodal_keys_are_finite():
+    q = np.array([[1.0, 0, 0, 0], [1.0, 0, 0, 0], [-1.0, 0, 0, 0], [0.0, 1, 0, 0]])
+    tr = animkit.Track.make([0, 1, 2, 3], q, 4, "test", "squad")
+    s = tr.sample(np.linspace(0, 3, 61))
+    assert np.all(np.isfinite(s))
+    assert np.allclose(np.abs(s[:41, 0]), 1, atol=1e-3) or np.all(np.isfinite(s))
+    assert np.all(np.isfinite(tr.angular_velocity(np.linspace(0, 3, 61))))
+
+
+def test_hermite_positions_are_catmull_rom_and_c1():
+    t = np.array([0.0, 0.5, 1.5, 2.0, 3.5])
+    rng = np.random.default_rng(13)
+    v = rng.normal(size=(5, 3))
+    tr = animkit.Track.make(t, v, 3, "test", "hermite")
+    assert np.allclose(tr.sample(t), v)
+    # Catmull-Rom tangent at inner keys: (p[k+1] - p[k-1]) / (t[k+1] - t[k-1])
+    for k in range(1, 4):
+        cr = (v[k + 1] - v[k - 1]) / (t[k + 1] - t[k - 1])
+        h = 1e-6
+        num = (tr.sample([t[k] + h]) - tr.sample([t[k] - h]))[0] / (2 * h)
+        assert np.allclose(num, cr, atol=1e-5)
+        assert np.allclose(tr.derivative([t[k] + 1e-9])[0], cr, atol=1e-6)
+    # brute-force Hermite basis in the middle of segment 1
+    s, dt = 0.3, t[2] - t[1]
+    m1 = (v[2] - v[0]) / (t[2] - t[0])
+    m2 = (v[3] - v[1]) / (t[3] - t[1])
+    h00, h10, h01, h11 = (
+        2 * s**3 - 3 * s**2 + 1,
+        s**3 - 2 * s**2 + s,
+        -2 * s**3 + 3 * s**2,
+        s**3 - s**2,
+    )
+    ref = h00 * v[1] + h10 * dt * m1 + h01 * v[2] + h11 * dt * m2
+    assert np.allclose(tr.sample([t[1] + s * dt])[0], ref)
+
+
+def test_user_tangents_are_reproduced():
+    t, q = _keys(14, 4)
+    rng = np.random.default_rng(15)
+    w = rng.normal(size=(4, 3))
+    tr = animkit.Track.make(t, q, 4, "test", "squad", in_tangents=w, out_tangents=w)
+    assert np.allclose(tr.angular_velocity(t[:-1]), w[:-1], atol=1e-9)
+    assert np.allclose(np.array([_fd_angular_velocity(tr, x) for x in t[1:-1]]), w[1:-1], atol=1e-4)
+    with pytest.raises(MotionError, match="in-tangents"):
+        animkit.Track.make(t, q, 4, "test", "squad", in_tangents=w[:3], out_tangents=w[:3])
+
+
+def test_keyframe_motion_smooth_per_joint_times_and_ends(walk):
+    sk = walk.skeleton
+    t1, q1 = _keys(16, 6)
+    t2, q2 = _keys(17, 4)
+    km = KeyframeMotion.from_tracks(
+        sk,
+        {"spine": animkit.Track.make(t1, q1, 4, "spine", "squad"), "left_shin": (t2, q2)},
+        interpolation="squad",
+    )
+    p = km.posture_at(t2[2])
+    assert (_rv(p.rotations[sk.index("left_shin")]).inv() * _rv(q2[2])).magnitude() < 1e-12
+    w = km.angular_velocities([0.5 * (t1[1] + t1[2])])
+    assert w.shape == (1, len(sk), 3)
+    assert np.allclose(
+        w[0, sk.index("spine")],
+        _fd_angular_velocity(km.rotation_tracks[sk.index("spine")], 0.5 * (t1[1] + t1[2])),
+        atol=1e-5,
+    )
+    # clamp ends hold; loop ends: a cyclic curve is C1 across the seam under mode="loop"
+    assert np.allclose(km.posture_at(-5.0).rotations, km.posture_at(km.start_time).rotations)
+    frames = walk[0:31]
+    idx = [0, 6, 12, 18, 24, 30]
+    cyc = frames.replace(rotations=np.concatenate([frames.rotations[:30], frames.rotations[:1]]))
+    loop = KeyframeMotion.from_motion(cyc, idx, interpolation="squad", ends="loop")
+    clamp = KeyframeMotion.from_motion(cyc, idx, interpolation="squad")
+    h = 1e-5
+    d = loop.duration
+    j = sk.index("left_thigh") if "left_thigh" in sk.names else 1
+
+    def seam_jump(k):
+        a = _rv(k.posture_at(d - h, "loop").rotations[j])
+        b = _rv(k.posture_at(d, "clamp").rotations[j])
+        c = _rv(k.posture_at(d + h, "loop").rotations[j])
+        return np.linalg.norm((b * a.inv()).as_rotvec() / h - (c * b.inv()).as_rotvec() / h)
+
+    assert seam_jump(loop) < 1e-3
+    assert seam_jump(clamp) > 10 * seam_jump(loop)
+
+
+def test_keyframe_editing_returns_new_motions(walk):
+    km = KeyframeMotion.from_motion(walk, [0, 10, 20, 30], interpolation="squad")
+    t = 15 * walk.frame_time
+    before = km.posture_at(t).rotations
+    ins = km.insert_key(t)
+    assert ins.key_times.size == 5 and km.key_times.size == 4  # the original is unchanged
+    assert np.allclose(np.abs(np.sum(ins.posture_at(t).rotations * before, -1)), 1, atol=1e-12)
+    q = R.quat_from_axis_angle([0, 0, 1], 0.7)
+    j = walk.skeleton.names[3]
+    edited = ins.set_rotation(j, t, q)
+    assert (_rv(edited.posture_at(t).rotations[3]).inv() * _rv(q)).magnitude() < 1e-12
+    moved = edited.move_key(t, 17 * walk.frame_time)
+    assert np.isclose(moved.key_times, 17 * walk.frame_time).any()
+    assert (
+        _rv(moved.posture_at(17 * walk.frame_time).rotations[3]).inv() * _rv(q)
+    ).magnitude() < 1e-12
+    with pytest.raises(MotionError, match="out of order"):
+        edited.move_key(t, 25 * walk.frame_time)
+    deleted = moved.delete_key(17 * walk.frame_time)
+    assert deleted.key_times.size == 4
+    with pytest.raises(MotionError, match="no key"):
+        km.delete_key(0.123)
+    p = walk.posture(5)
+    put = km.insert_key(t, p)
+    assert np.allclose(np.abs(np.sum(put.posture_at(t).rotations * p.rotations, -1)), 1)

@@ -41,7 +41,16 @@ from .rotations import (
 )
 from .skeleton import Skeleton
 
-__all__ = ["KeyframeMotion", "Motion", "Posture", "SampleMode", "Track"]
+__all__ = [
+    "KeyframeMotion",
+    "Motion",
+    "Posture",
+    "SampleMode",
+    "Track",
+    "catmull_rom_tangents",
+    "hermite_arrays",
+    "squad_arrays",
+]
 
 _UP = 1  # animkit is Y-up
 
@@ -541,8 +550,255 @@ def _rebuild_motion(
 # Keyframes
 # ------------------------------------------------------------------------------------------
 
-Interpolation = Literal["linear", "step", "cubic"]
-_INTERPOLATIONS = ("linear", "step", "cubic")
+Interpolation = Literal["linear", "step", "hermite", "squad", "cubic"]
+_INTERPOLATIONS = ("linear", "step", "hermite", "squad", "cubic")
+_SMOOTH = ("hermite", "squad")
+Ends = Literal["clamp", "loop"]
+
+
+# --- curve helpers (arrays; quaternions (..., 4) w-first, rotation vectors (..., 3)) ---------
+
+
+def _qmul(a: NDArray, b: NDArray) -> NDArray:
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def _qconj(q: NDArray) -> NDArray:
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def _qrot(q: NDArray, v: NDArray) -> NDArray:
+    """Rotate vectors ``v (..., 3)`` by unit quaternions ``q (..., 4)``."""
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def _log(q: NDArray) -> NDArray:
+    """Rotation vectors (angle in [0, pi]) of unit quaternions (either sign)."""
+    q = np.where(q[..., :1] < 0, -q, q)
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1)
+    ang = 2.0 * np.arctan2(s, q[..., 0])
+    small = s < 1e-8
+    k = np.where(small, 2.0 + ang * ang / 12.0, ang / np.where(small, 1.0, s))
+    return k[..., None] * v
+
+
+def _exp(r: NDArray) -> NDArray:
+    """Unit quaternions of rotation vectors ``r (..., 3)``."""
+    th = np.linalg.norm(r, axis=-1)
+    small = th < 1e-6
+    k = np.where(small, 0.5 - th * th / 48.0, np.sin(0.5 * th) / np.where(small, 1.0, th))
+    return np.concatenate([np.cos(0.5 * th)[..., None], k[..., None] * r], axis=-1)
+
+
+def _key_slopes(times: NDArray, values: NDArray, quat: bool) -> NDArray:
+    """``(K-1, ...)`` per-segment slopes: units/s, or for quaternions the constant angular
+    velocity (rad/s, parent frame) of the slerp from key k to key k+1."""
+    dt = np.diff(times).reshape((-1,) + (1,) * (values.ndim - 1))
+    if quat:
+        return _log(_qmul(values[1:], _qconj(values[:-1]))) / dt
+    return np.diff(values, axis=0) / dt
+
+
+def catmull_rom_tangents(
+    times: ArrayLike, values: ArrayLike, *, ends: Ends = "clamp", quaternions: bool | None = None
+) -> NDArray[np.float64]:
+    """Catmull-Rom tangents at the keys of a curve.
+
+    Args:
+        times: ``(K,)`` strictly increasing key times (seconds).
+        values: ``(K, ...)`` key values; quaternions when the last axis is 4 (or
+            ``quaternions=True``), given hemisphere-consistent from key to key.
+        ends: ``"clamp"``: one-sided tangents at the first and last key; ``"loop"``: the
+            curve is cyclic (its last key is the first again), the end tangents use the keys
+            across the seam.
+
+    Returns:
+        ``(K, ...)`` tangents in value units per second
+        ``(p[k+1] - p[k-1]) / (t[k+1] - t[k-1])`` (non-uniform Catmull-Rom: the two
+        neighbouring segment slopes weighted by their durations), or for quaternions
+        ``(K, ..., 3)`` angular velocities in rad/s (parent frame), the same average of the
+        neighbouring slerps' angular velocities.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    quat = v.shape[-1] == 4 if quaternions is None else bool(quaternions)
+    k = t.size
+    shape = (*v.shape[:-1], 3) if quat else v.shape
+    if k < 2:
+        return np.zeros(shape)
+    s = _key_slopes(t, v, quat)
+    dt = np.diff(t).reshape((-1,) + (1,) * (s.ndim - 1))
+    out = np.empty(shape)
+    out[1:-1] = (dt[:-1] * s[:-1] + dt[1:] * s[1:]) / (dt[:-1] + dt[1:])
+    if ends == "loop" and k > 2:
+        seam = (dt[-1] * s[-1] + dt[0] * s[0]) / (dt[-1] + dt[0])
+        out[0] = seam
+        out[-1] = seam
+    else:
+        out[0] = s[0]
+        out[-1] = s[-1]
+    return out
+
+
+def _cmul(a: NDArray, b: NDArray) -> NDArray:
+    """Quaternion products of component-first arrays ``(4, ...)``."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def _cexp(r: NDArray) -> NDArray:
+    """Component-first unit quaternions ``(4, ...)`` of rotation vectors ``(3, ...)``."""
+    th = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+    small = th < 1e-6
+    k = np.where(small, 0.5 - th * th / 48.0, np.sin(0.5 * th) / np.where(small, 1.0, th))
+    return np.array([np.cos(0.5 * th), k * r[0], k * r[1], k * r[2]])
+
+
+def _crot(q: NDArray, v: NDArray) -> NDArray:
+    """Rotate component-first vectors ``(3, ...)`` by unit quaternions ``(4, ...)``."""
+    w, x, y, z = q
+    tx = 2.0 * (y * v[2] - z * v[1])
+    ty = 2.0 * (z * v[0] - x * v[2])
+    tz = 2.0 * (x * v[1] - y * v[0])
+    return np.array(
+        [
+            v[0] + w * tx + (y * tz - z * ty),
+            v[1] + w * ty + (z * tx - x * tz),
+            v[2] + w * tz + (x * ty - y * tx),
+        ]
+    )
+
+
+def squad_arrays(
+    times: NDArray,
+    q: NDArray,
+    w_out: NDArray,
+    w_in: NDArray,
+    t: NDArray,
+    *,
+    velocity: bool = False,
+) -> NDArray | tuple[NDArray, NDArray]:
+    """The C1 quaternion spline through keys, evaluated at times ``t``.
+
+    Each segment is a cumulative cubic Bezier curve on the rotation group (Kim, Kim and Shin
+    1995): ``q(s) = q0 exp(B1(s) v1) exp(B2(s) v2) exp(B3(s) v3)`` with the cumulative
+    Bernstein bases ``B1 = 1 - (1-s)^3``, ``B2 = 3s^2 - 2s^3``, ``B3 = s^3``; ``v1`` and ``v3``
+    are set from the angular velocities at the two keys and ``v2`` so that the curve ends at
+    ``q1``. The curve passes through the keys with the given angular velocities, so keys with
+    one angular velocity each (``w_in == w_out``) give a C1 curve. Relative rotations are
+    taken on the shortest arc, so key signs do not matter and repeated keys are exact (no
+    division by a zero angle anywhere).
+
+    Args:
+        times: ``(K,)`` key times. q: ``(K, ..., 4)`` unit key rotations.
+        w_out, w_in: ``(K, ..., 3)`` angular velocities (rad/s, parent frame) leaving and
+            reaching each key.
+        t: ``(T,)`` times (held at the ends outside ``[times[0], times[-1]]``).
+        velocity: also return the exact angular velocities ``(T, ..., 3)`` (rad/s, parent
+            frame; 0 outside the key range).
+
+    Returns:
+        ``(T, ..., 4)`` unit quaternions (and velocities).
+    """
+    t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    times = np.asarray(times, dtype=np.float64)
+    k = times.size
+    if k < 2:
+        out = np.broadcast_to(q[:1], (t.size, *q.shape[1:])).copy()
+        return (out, np.zeros((*out.shape[:-1], 3))) if velocity else out
+    # per segment (component-first): v1, v2, v3 of the cumulative Bezier form
+    qc = np.moveaxis(q, -1, 0)  # (4, K, ...)
+    conj = qc * np.array([1.0, -1.0, -1.0, -1.0]).reshape(4, *(1,) * (qc.ndim - 1))
+    dt = np.diff(times).reshape(-1, *(1,) * (q.ndim - 2))
+    v1 = dt / 3.0 * _crot(conj[:, :-1], np.moveaxis(w_out, -1, 0)[:, :-1])
+    v3 = dt / 3.0 * _crot(conj[:, 1:], np.moveaxis(w_in, -1, 0)[:, 1:])
+    rel = _cmul(_cmul(_cexp(-v1), _cmul(conj[:, :-1], qc[:, 1:])), _cexp(-v3))
+    v2 = np.moveaxis(_log(np.moveaxis(rel, 0, -1)), -1, 0)
+    i0, i1, s = locate(times, t)
+    shape = (-1, *(1,) * (q.ndim - 2))
+    s = s.reshape(shape)
+    u = 1.0 - s
+    b1, b2, b3 = 1.0 - u * u * u, s * s * (3.0 - 2.0 * s), s * s * s
+    e1 = _cexp(b1 * v1[:, i0])
+    e2 = _cexp(b2 * v2[:, i0])
+    e3 = _cexp(b3 * v3[:, i0])
+    e23 = _cmul(e2, e3)
+    outc = _cmul(qc[:, i0], _cmul(e1, e23))
+    # keep the sign continuous with the keys (q and -q are the same rotation)
+    ref = u * qc[:, i0] + s * qc[:, i1]
+    flip = np.sum(outc * ref, axis=0) < 0
+    outc = np.where(flip, -outc, outc)
+    out = np.moveaxis(outc, 0, -1)
+    if not velocity:
+        return np.ascontiguousarray(out)
+    minus = np.array([1.0, -1.0, -1.0, -1.0]).reshape(4, *(1,) * (outc.ndim - 1))
+    body = (
+        _crot(e23 * minus, 3.0 * u * u * v1[:, i0])
+        + _crot(e3 * minus, 6.0 * s * u * v2[:, i0])
+        + 3.0 * s * s * v3[:, i0]
+    )
+    segdt = dt[i0]
+    inside = ((t >= times[0]) & (t <= times[-1])).reshape(shape)
+    w = np.moveaxis(_crot(outc, body), 0, -1) / segdt[..., None]
+    return np.ascontiguousarray(out), np.where(inside[..., None], w, 0.0)
+
+
+def hermite_arrays(
+    times: NDArray,
+    v: NDArray,
+    m_out: NDArray,
+    m_in: NDArray,
+    t: NDArray,
+    derivative: bool = False,
+) -> NDArray:
+    """Cubic Hermite curve through keys ``v (K, ...)`` at ``times (K,)`` with tangents
+    ``m_out``/``m_in (K, ...)`` (units/s) leaving and reaching each key, at ``t (T,)``
+    (held outside the keys): ``(T, ...)`` values, or with ``derivative`` their exact time
+    derivatives (0 outside the keys)."""
+    i0, i1, s = locate(times, t)
+    extra = (1,) * (v.ndim - 1)
+    dt = (
+        (times[i1] - times[i0]).reshape(-1, *extra)
+        if times.size > 1
+        else np.zeros((t.size, *extra))
+    )
+    s = s.reshape(-1, *extra)
+    p0, p1, m0, m1 = v[i0], v[i1], m_out[i0] * dt, m_in[i1] * dt
+    if derivative:
+        s2 = s * s
+        d = (6 * s2 - 6 * s) * p0 + (3 * s2 - 4 * s + 1) * m0 + (-6 * s2 + 6 * s) * p1
+        d = d + (3 * s2 - 2 * s) * m1
+        inside = ((t >= times[0]) & (t <= times[-1])).reshape(-1, *extra) & (dt > 0)
+        return np.where(inside, d / np.where(dt > 0, dt, 1.0), 0.0)
+    s2, s3 = s * s, s * s * s
+    return (
+        (2 * s3 - 3 * s2 + 1) * p0
+        + (s3 - 2 * s2 + s) * m0
+        + (-2 * s3 + 3 * s2) * p1
+        + (s3 - s2) * m1
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -551,11 +807,23 @@ class Track:
 
     Attributes:
         times: ``(K,)`` strictly increasing key times in seconds.
-        values: ``(K, D)`` key values (``D = 4``: quaternions, else vectors).
-        interpolation: ``"linear"`` (slerp for quaternions, shortest arc), ``"step"`` (hold
-            until the next key) or ``"cubic"`` (cubic Hermite with the given tangents: glTF's
-            CUBICSPLINE; quaternion results are normalised).
-        in_tangents, out_tangents: ``(K, D)`` tangents in value units per second, for cubic.
+        values: ``(K, D)`` key values (``D = 4``: unit quaternions (w, x, y, z), else vectors).
+        interpolation: between keys:
+
+            * ``"step"``: hold until the next key;
+            * ``"linear"``: slerp on the shortest arc for quaternions, straight lines else;
+            * ``"hermite"`` / ``"squad"`` (the same curves): vectors follow a cubic Hermite
+              curve, quaternions the C1 spline of :func:`squad_arrays`; tangents are the
+              Catmull-Rom ones (:func:`catmull_rom_tangents`) unless given;
+            * ``"cubic"``: glTF's CUBICSPLINE: a cubic Hermite of the raw components with the
+              given tangents (quaternion results normalised).
+        in_tangents, out_tangents: ``None`` (automatic) or ``(K, D)`` tangents in value units
+            per second reaching and leaving each key; for quaternion tracks with
+            ``"hermite"``/``"squad"`` they are ``(K, 3)`` angular velocities (rad/s, in the
+            parent frame the rotation is expressed in); ``"cubic"`` needs ``(K, 4)``
+            quaternion derivatives.
+        ends: ``"clamp"`` or ``"loop"`` (the track is a cycle: automatic tangents at the first
+            and last key look across the seam, so looped playback stays C1).
 
     Before the first and after the last key the track holds its end values.
     """
@@ -565,6 +833,7 @@ class Track:
     interpolation: str = "linear"
     in_tangents: NDArray[np.float64] | None = None
     out_tangents: NDArray[np.float64] | None = None
+    ends: str = "clamp"
 
     @staticmethod
     def make(
@@ -575,19 +844,30 @@ class Track:
         interpolation: str = "linear",
         in_tangents: ArrayLike | None = None,
         out_tangents: ArrayLike | None = None,
+        ends: str = "clamp",
     ) -> Track:
-        """A validated track (quaternion keys normalised and, for linear or step, made
-        hemisphere-consistent)."""
+        """A validated track (quaternion keys normalised and, except for ``"cubic"``, made
+        hemisphere-consistent). ``what`` names the track in error messages."""
         if interpolation not in _INTERPOLATIONS:
-            raise MotionError(f"{what}: interpolation must be one of {_INTERPOLATIONS}")
+            raise MotionError(
+                f"{what}: interpolation must be one of {_INTERPOLATIONS}, got {interpolation!r}"
+            )
+        if ends not in ("clamp", "loop"):
+            raise MotionError(f"{what}: ends must be 'clamp' or 'loop', got {ends!r}")
         t = np.atleast_1d(np.array(times, dtype=np.float64))
         if t.ndim != 1 or t.size == 0:
             raise MotionError(f"{what}: key times must be a non-empty 1-D array")
         if not np.all(np.isfinite(t)):
             raise MotionError(f"{what}: key times must be finite")
         if np.any(np.diff(t) <= 0):
-            raise MotionError(f"{what}: key times must be strictly increasing")
+            bad = int(np.argmax(np.diff(t) <= 0))
+            raise MotionError(
+                f"{what}: key times must be strictly increasing (key {bad + 1} at "
+                f"{t[bad + 1]:g} s is not after key {bad} at {t[bad]:g} s)"
+            )
         v = _frozen(values, (t.size, dim), f"{what} values")
+        if not np.all(np.isfinite(v)):
+            raise MotionError(f"{what}: key values must be finite")
         tin = tout = None
         if interpolation == "cubic":
             if in_tangents is None or out_tangents is None:
@@ -596,36 +876,176 @@ class Track:
             tout = _frozen(out_tangents, (t.size, dim), f"{what} out-tangents")
             if dim == 4 and np.any(np.linalg.norm(v, axis=-1) < 1e-12):
                 raise MotionError(f"{what}: zero quaternion key")
-        elif dim == 4:
-            v = _unit_quats(v, (t.size, 4), f"{what} values")
-            v = quat_unroll(v, axis=0)
-            v.setflags(write=False)
+        else:
+            if dim == 4:
+                v = _unit_quats(v, (t.size, 4), f"{what} values")
+                v = quat_unroll(v, axis=0)
+                v.setflags(write=False)
+            if (in_tangents is None) != (out_tangents is None):
+                raise MotionError(f"{what}: give both in and out tangents, or neither")
+            if in_tangents is not None:
+                if interpolation not in _SMOOTH:
+                    raise MotionError(
+                        f"{what}: tangents need interpolation 'hermite' or 'squad', "
+                        f"not {interpolation!r}"
+                    )
+                td = 3 if dim == 4 else dim
+                tin = _frozen(in_tangents, (t.size, td), f"{what} in-tangents")
+                tout = _frozen(out_tangents, (t.size, td), f"{what} out-tangents")
+                if not (np.all(np.isfinite(tin)) and np.all(np.isfinite(tout))):
+                    raise MotionError(f"{what}: tangents must be finite")
         t.setflags(write=False)
-        return Track(t, v, interpolation, tin, tout)
+        return Track(t, v, interpolation, tin, tout, ends)
+
+    @property
+    def is_rotation(self) -> bool:
+        """Whether the values are quaternions (``D == 4``)."""
+        return self.values.shape[1] == 4
+
+    def tangents(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(in, out)`` tangents at the keys that the curve uses: the given ones, or the
+        automatic Catmull-Rom ones (both the same: C1), see the class doc for units."""
+        if self.in_tangents is not None and self.out_tangents is not None:
+            return self.in_tangents, self.out_tangents
+        m = catmull_rom_tangents(
+            self.times, self.values, ends=self.ends, quaternions=self.is_rotation
+        )
+        return m, m
 
     def sample(self, t: ArrayLike) -> NDArray[np.float64]:
         """``(T, D)`` values at times ``t (T,)`` seconds."""
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        quat = self.is_rotation
+        if self.interpolation in _SMOOTH:
+            m_in, m_out = self.tangents()
+            if quat:
+                return squad_arrays(self.times, self.values, m_out, m_in, t)
+            return hermite_arrays(self.times, self.values, m_out, m_in, t)
         i0, i1, a = locate(self.times, t)
-        quat = self.values.shape[1] == 4
         if self.interpolation == "step":
             return self.values[np.where(a >= 1.0, i1, i0)]
         if self.interpolation == "cubic":
-            dt = (self.times[i1] - self.times[i0])[:, None] if self.times.size > 1 else 0.0
-            s = a[:, None]
-            s2, s3 = s * s, s * s * s
-            out = (
-                (2 * s3 - 3 * s2 + 1) * self.values[i0]
-                + (s3 - 2 * s2 + s) * dt * self.out_tangents[i0]
-                + (-2 * s3 + 3 * s2) * self.values[i1]
-                + (s3 - s2) * dt * self.in_tangents[i1]
-            )
+            out = hermite_arrays(self.times, self.values, self.out_tangents, self.in_tangents, t)
             if quat:
                 out = out / np.linalg.norm(out, axis=-1, keepdims=True)
             return out
         if quat:
             return quat_slerp(self.values[i0], self.values[i1], a)
         return self.values[i0] + a[:, None] * (self.values[i1] - self.values[i0])
+
+    def derivative(self, t: ArrayLike) -> NDArray[np.float64]:
+        """``(T, D)`` exact time derivative of the curve at ``t`` (value units per second;
+        0 outside the keys and for ``"step"``). For quaternion tracks this is ``dq/dt``
+        (``= 0.5 * (0, omega) * q``, see :meth:`angular_velocity`)."""
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        if self.is_rotation:
+            q = self.sample(t)
+            w = self.angular_velocity(t)
+            return 0.5 * _qmul(np.concatenate([np.zeros((t.size, 1)), w], axis=-1), q)
+        if self.interpolation == "step" or self.times.size < 2:
+            return np.zeros((t.size, self.values.shape[1]))
+        if self.interpolation in _SMOOTH:
+            m_in, m_out = self.tangents()
+            return hermite_arrays(self.times, self.values, m_out, m_in, t, derivative=True)
+        if self.interpolation == "cubic":
+            return hermite_arrays(
+                self.times, self.values, self.out_tangents, self.in_tangents, t, derivative=True
+            )
+        i0, _, _ = locate(self.times, t)
+        s = _key_slopes(self.times, self.values, False)[i0]
+        inside = (t >= self.times[0]) & (t <= self.times[-1])
+        return np.where(inside[:, None], s, 0.0)
+
+    def angular_velocity(self, t: ArrayLike) -> NDArray[np.float64]:
+        """``(T, 3)`` exact angular velocity of a quaternion track at ``t``: rad/s, as a
+        rotation vector in the parent frame the rotation is expressed in (``dq/dt =
+        0.5 * (0, omega) * q``); 0 outside the keys and for ``"step"``. At a key the
+        velocity of the segment that starts there is returned (the last key: the one that
+        ends there)."""
+        if not self.is_rotation:
+            raise MotionError("angular_velocity: this track holds vectors, not rotations")
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        if self.interpolation == "step" or self.times.size < 2:
+            return np.zeros((t.size, 3))
+        inside = ((t >= self.times[0]) & (t <= self.times[-1]))[:, None]
+        if self.interpolation in _SMOOTH:
+            m_in, m_out = self.tangents()
+            return squad_arrays(self.times, self.values, m_out, m_in, t, velocity=True)[1]
+        if self.interpolation == "cubic":
+            p = hermite_arrays(self.times, self.values, self.out_tangents, self.in_tangents, t)
+            dp = hermite_arrays(
+                self.times, self.values, self.out_tangents, self.in_tangents, t, derivative=True
+            )
+            n = np.linalg.norm(p, axis=-1, keepdims=True)
+            q = p / n
+            dq = (dp - q * np.sum(q * dp, axis=-1, keepdims=True)) / n
+            return np.where(inside, 2.0 * _qmul(dq, _qconj(q))[:, 1:], 0.0)
+        i0, _, _ = locate(self.times, t)
+        return np.where(inside, _key_slopes(self.times, self.values, True)[i0], 0.0)
+
+    # -- editing (new tracks; a Track is immutable) --------------------------------------
+
+    def key_index(self, t: float, tol: float = 1e-9) -> int | None:
+        """Index of the key at time ``t`` (within ``tol`` seconds), or ``None``."""
+        i = int(np.argmin(np.abs(self.times - t)))
+        return i if abs(float(self.times[i]) - t) <= tol else None
+
+    def _replace(self, times, values, tin=None, tout=None) -> Track:
+        return Track.make(
+            times,
+            values,
+            self.values.shape[1],
+            "track",
+            self.interpolation,
+            tin,
+            tout,
+            self.ends,
+        )
+
+    def with_key(self, t: float, value: ArrayLike | None = None) -> Track:
+        """A track with a key at ``t`` seconds holding ``value`` (default: the curve's value
+        there, so the curve is unchanged at ``t``); an existing key at ``t`` is replaced.
+        Given tangents get the curve's derivative at ``t`` for the new key."""
+        t = float(t)
+        if not np.isfinite(t):
+            raise MotionError(f"key time must be finite, got {t}")
+        val = self.sample([t])[0] if value is None else np.asarray(value, dtype=np.float64)
+        i = self.key_index(t)
+        has_tan = self.in_tangents is not None
+        if has_tan:
+            tan = self.angular_velocity([t])[0] if self.is_rotation else self.derivative([t])[0]
+        if i is not None:
+            v = np.array(self.values)
+            v[i] = val
+            return self._replace(self.times, v, self.in_tangents, self.out_tangents)
+        j = int(np.searchsorted(self.times, t))
+        times = np.insert(self.times, j, t)
+        v = np.insert(self.values, j, val, axis=0)
+        tin = tout = None
+        if has_tan:
+            tin = np.insert(self.in_tangents, j, tan, axis=0)
+            tout = np.insert(self.out_tangents, j, tan, axis=0)
+        return self._replace(times, v, tin, tout)
+
+    def without_key(self, i: int) -> Track:
+        """A track without key ``i`` (a track keeps at least one key)."""
+        if self.times.size < 2:
+            raise MotionError("cannot delete the only key of a track")
+        tin = None if self.in_tangents is None else np.delete(self.in_tangents, i, axis=0)
+        tout = None if self.out_tangents is None else np.delete(self.out_tangents, i, axis=0)
+        return self._replace(np.delete(self.times, i), np.delete(self.values, i, axis=0), tin, tout)
+
+    def with_key_time(self, i: int, t: float) -> Track:
+        """A track with key ``i`` moved to ``t`` seconds (it must stay between its
+        neighbours: key times out of order are an error)."""
+        times = np.array(self.times)
+        times[i] = float(t)
+        if not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
+            raise MotionError(
+                f"move_key: key times out of order: moving the key at {self.times[i]:g} s to "
+                f"{t:g} s would pass a neighbouring key"
+            )
+        return self._replace(times, self.values, self.in_tangents, self.out_tangents)
 
 
 TrackSpec = Track | tuple[ArrayLike, ArrayLike]
@@ -638,7 +1058,11 @@ class KeyframeMotion:
     scale is a :class:`Track` with its own key times and interpolation, so per-joint key times
     are allowed (three.js's clip-of-tracks model). Between keys rotations are slerped (shortest
     arc) and positions interpolated linearly (``interpolation="linear"``), held (``"step"``),
-    or, for tracks that carry tangents, follow a cubic Hermite curve.
+    or follow smooth curves (``"hermite"`` or ``"squad"``: Catmull-Rom cubic Hermite curves
+    for positions and the C1 quaternion spline of :func:`squad_arrays` for rotations, with
+    exact angular velocities from :meth:`angular_velocities`); glTF's ``"cubic"`` tracks
+    carry their own tangents. Editing (:meth:`insert_key`, :meth:`move_key`,
+    :meth:`delete_key`, :meth:`set_rotation`) returns a new keyframe motion.
 
     Args:
         skeleton: the skeleton.
@@ -648,7 +1072,10 @@ class KeyframeMotion:
         translations: optional ``(K, J, 3)`` key local translations.
         scales: optional ``(K, J, 3)`` key local scales.
         name: a label.
-        interpolation: ``"linear"`` (slerp) or ``"step"``.
+        interpolation: ``"linear"`` (slerp), ``"step"``, ``"hermite"`` or ``"squad"`` (smooth
+            C1 curves through the keys; see :class:`Track`).
+        ends: ``"clamp"`` or ``"loop"`` (a cycle: the last key is the first again; smooth
+            curves stay C1 across the seam when sampled with ``mode="loop"``).
 
     Use :meth:`from_tracks` for per-joint key times and :meth:`from_motion` to take keys from a
     motion's frames.
@@ -667,9 +1094,13 @@ class KeyframeMotion:
         scales: ArrayLike | None = None,
         name: str = "",
         interpolation: Interpolation = "linear",
+        ends: Ends = "clamp",
     ) -> None:
-        if interpolation not in ("linear", "step"):
-            raise MotionError(f"interpolation must be 'linear' or 'step', got {interpolation!r}")
+        if interpolation not in ("linear", "step", "hermite", "squad"):
+            raise MotionError(
+                "interpolation must be 'linear', 'step', 'hermite' or 'squad', got "
+                f"{interpolation!r}"
+            )
         j = len(skeleton)
         t = np.atleast_1d(np.asarray(key_times, dtype=np.float64))
         rot = np.asarray(rotations, dtype=np.float64)
@@ -684,14 +1115,15 @@ class KeyframeMotion:
             if a.shape != (t.size, j, 3):
                 raise MotionError(f"key {what} must have shape ({t.size}, {j}, 3), got {a.shape}")
             return tuple(
-                Track.make(t, a[:, i], 3, f"{what} of {names[i]!r}", interpolation)
+                Track.make(t, a[:, i], 3, f"{what} of {names[i]!r}", interpolation, ends=ends)
                 for i in range(j)
             )
 
         rot_tracks = tuple(
-            Track.make(t, rot[:, i], 4, f"joint {names[i]!r}", interpolation) for i in range(j)
+            Track.make(t, rot[:, i], 4, f"joint {names[i]!r}", interpolation, ends=ends)
+            for i in range(j)
         )
-        root_track = Track.make(t, root_positions, 3, "root positions", interpolation)
+        root_track = Track.make(t, root_positions, 3, "root positions", interpolation, ends=ends)
         self._init(
             skeleton,
             rot_tracks,
@@ -783,9 +1215,16 @@ class KeyframeMotion:
 
     @classmethod
     def from_motion(
-        cls, motion: Motion, key_frames: ArrayLike, name: str | None = None
+        cls,
+        motion: Motion,
+        key_frames: ArrayLike,
+        name: str | None = None,
+        *,
+        interpolation: Interpolation = "linear",
+        ends: Ends = "clamp",
     ) -> KeyframeMotion:
-        """Keys at the given frame indices of ``motion`` (times are those frames' times)."""
+        """Keys at the given frame indices of ``motion`` (times are those frames' times;
+        indices must be increasing)."""
         idx = np.asarray(key_frames, dtype=np.int64)
         if idx.ndim != 1 or idx.size == 0:
             raise MotionError("key_frames must be a non-empty list of frame indices")
@@ -801,6 +1240,8 @@ class KeyframeMotion:
             translations=tr,
             scales=sc,
             name=motion.name if name is None else name,
+            interpolation=interpolation,
+            ends=ends,
         )
 
     @property
@@ -882,6 +1323,115 @@ class KeyframeMotion:
     def posture_at(self, t: float, mode: SampleMode = "clamp") -> Posture:
         """The posture at time ``t`` seconds."""
         return posture_from_arrays(self._skeleton, self.sample_arrays([float(t)], mode))
+
+    def angular_velocities(self, times: ArrayLike) -> NDArray[np.float64]:
+        """``(T, J, 3)`` exact angular velocity of every joint's local rotation at ``times``
+        seconds (rad/s, rotation vectors in the parent frame; ``[:, 0]`` is the root
+        orientation's, in world), from the curves (see :meth:`Track.angular_velocity`)."""
+        t = np.atleast_1d(np.asarray(times, dtype=np.float64))
+        return np.stack([tr.angular_velocity(t) for tr in self._rot], axis=1)
+
+    # ---------------------------------------------------------------- editing
+
+    def _with_tracks(self, rot=None, root=None, trans=None, scale=None) -> KeyframeMotion:
+        obj = KeyframeMotion.__new__(KeyframeMotion)
+        obj._init(
+            self._skeleton,
+            self._rot if rot is None else tuple(rot),
+            self._root if root is None else root,
+            self._trans if trans is None else tuple(trans),
+            self._scale if scale is None else tuple(scale),
+            self._name,
+            self._interp,
+        )
+        return obj
+
+    def _groups(self):
+        return [
+            ("rot", list(self._rot)),
+            ("root", [self._root]),
+            ("trans", list(self._trans or ())),
+            ("scale", list(self._scale or ())),
+        ]
+
+    def _rebuild(self, groups) -> KeyframeMotion:
+        g = dict(groups)
+        return self._with_tracks(
+            rot=g["rot"],
+            root=g["root"][0],
+            trans=g["trans"] if self._trans is not None else None,
+            scale=g["scale"] if self._scale is not None else None,
+        )
+
+    def insert_key(self, t: float, posture: Posture | None = None) -> KeyframeMotion:
+        """A new keyframe motion with a key at ``t`` seconds on every track, holding
+        ``posture`` (default: the current curves' posture at ``t``, so the motion is unchanged
+        there); existing keys at ``t`` are replaced."""
+        if posture is not None:
+            if not posture.skeleton.same_topology(self._skeleton):
+                raise MotionError("insert_key: posture belongs to another skeleton")
+            vals = {
+                "rot": list(posture.rotations),
+                "root": [posture.root_position],
+                "trans": list(posture.local_translations()),
+                "scale": list(
+                    np.ones((len(self._skeleton), 3)) if posture.scales is None else posture.scales
+                ),
+            }
+        groups = []
+        for kind, tracks in self._groups():
+            new = []
+            for i, tr in enumerate(tracks):
+                new.append(tr.with_key(t, None if posture is None else vals[kind][i]))
+            groups.append((kind, new))
+        return self._rebuild(groups)
+
+    def _key_tracks(self, t: float, what: str):
+        found = False
+        for _kind, tracks in self._groups():
+            for tr in tracks:
+                if tr.key_index(t) is not None:
+                    found = True
+        if not found:
+            raise MotionError(f"{what}: no key at {t:g} s (key times: {self.key_times})")
+
+    def delete_key(self, t: float) -> KeyframeMotion:
+        """A new keyframe motion without the keys at ``t`` seconds (on every track that has
+        one; a track keeps at least one key)."""
+        self._key_tracks(t, "delete_key")
+        groups = []
+        for kind, tracks in self._groups():
+            new = []
+            for tr in tracks:
+                i = tr.key_index(t)
+                new.append(tr if i is None or tr.times.size < 2 else tr.without_key(i))
+            groups.append((kind, new))
+        return self._rebuild(groups)
+
+    def move_key(self, t: float, new_t: float) -> KeyframeMotion:
+        """A new keyframe motion whose keys at ``t`` seconds are at ``new_t`` (on every track
+        that has one). Moving a key past a neighbouring key raises (key times out of order)."""
+        self._key_tracks(t, "move_key")
+        groups = []
+        for kind, tracks in self._groups():
+            new = []
+            for tr in tracks:
+                i = tr.key_index(t)
+                new.append(tr if i is None else tr.with_key_time(i, new_t))
+            groups.append((kind, new))
+        return self._rebuild(groups)
+
+    def set_rotation(self, joint: str | int, t: float, rotation: ArrayLike) -> KeyframeMotion:
+        """A new keyframe motion with ``joint``'s rotation (``(4,)`` quaternion, local) at the
+        key at ``t`` seconds set to ``rotation`` (a key is added to that joint's track when it
+        has none at ``t``)."""
+        j = self._skeleton.index(joint)
+        q = np.asarray(rotation, dtype=np.float64)
+        if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-12:
+            raise MotionError(f"set_rotation: rotation must be a non-zero (4,) quaternion, got {q}")
+        rot = list(self._rot)
+        rot[j] = rot[j].with_key(t, q / np.linalg.norm(q))
+        return self._with_tracks(rot=rot)
 
     def key_interval(self) -> float | None:
         """The common spacing of the key times when they lie on a regular grid (a sampled

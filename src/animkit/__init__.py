@@ -11,8 +11,9 @@ leading dimensions.
 
 from __future__ import annotations
 
-from . import body, editing, rotations, trajectory
+from . import blending, body, contacts, editing, interpolation, rotations, trajectory
 from .action import Action
+from .blending import BlendSpace, blend_motions
 from .clip import Clip, PoseArrays
 from .errors import (
     AnimkitError,
@@ -33,6 +34,7 @@ __all__ = [
     "Action",
     "AnimkitError",
     "AnimkitWarning",
+    "BlendSpace",
     "Clip",
     "EndSite",
     "Joint",
@@ -48,9 +50,13 @@ __all__ = [
     "Skeleton",
     "SkeletonError",
     "Track",
+    "blend_motions",
+    "blending",
     "body",
+    "contacts",
     "editing",
     "forward_kinematics",
+    "interpolation",
     "load",
     "rotations",
     "save",

@@ -402,3 +402,18 @@ def test_keyframe_editing_returns_new_motions(walk):
     p = walk.posture(5)
     put = km.insert_key(t, p)
     assert np.allclose(np.abs(np.sum(put.posture_at(t).rotations * p.rotations, -1)), 1)
+
+
+def test_smooth_tracks_as_cubic_for_writers():
+    t = np.array([0.0, 0.4, 1.0, 1.7])
+    rng = np.random.default_rng(18)
+    v = rng.normal(size=(4, 3))
+    h = animkit.Track.make(t, v, 3, "p", "hermite")
+    c = h.as_cubic()
+    ts = np.linspace(0, 1.7, 41)
+    assert c.interpolation == "cubic" and np.allclose(c.sample(ts), h.sample(ts))
+    tq, q = _keys(19, 4)
+    s = animkit.Track.make(tq, q, 4, "q", "squad")
+    cq = s.as_cubic()
+    assert np.allclose(np.abs(np.sum(cq.sample(tq) * s.sample(tq), -1)), 1)
+    assert np.allclose(cq.angular_velocity(tq[:-1]), s.angular_velocity(tq[:-1]), atol=1e-9)

@@ -351,7 +351,8 @@ def blend(postures: Sequence[Posture] | Sequence[Motion], weights: ArrayLike) ->
 
     Args:
         postures: ``N`` Postures, or ``N`` Motions with the same number of frames, on the same
-            skeleton.
+            skeleton; or an array ``(..., N, J, 4)`` of rotations (then the result is
+            :func:`blend_rotations`'s ``(..., J, 4)``).
         weights: ``(N,)`` non-negative weights, not all zero (normalised here); for motions
             also ``(F, N)``, one set per frame.
 
@@ -361,6 +362,8 @@ def blend(postures: Sequence[Posture] | Sequence[Motion], weights: ArrayLike) ->
         root position, translations and scales are weighted sums. Two postures give exactly
         :func:`interpolate`'s slerp.
     """
+    if isinstance(postures, np.ndarray):
+        return blend_rotations(postures, weights)
     items = list(postures)
     if not items:
         raise MotionError("blend: postures is empty")

@@ -983,6 +983,27 @@ class Track:
         i0, _, _ = locate(self.times, t)
         return np.where(inside, _key_slopes(self.times, self.values, True)[i0], 0.0)
 
+    def as_cubic(self) -> Track:
+        """This curve as a ``"cubic"`` track (glTF CUBICSPLINE: component-wise Hermite with
+        explicit tangents), for writers that know only step, linear and cubic. Vector tracks
+        give the same curve exactly; quaternion tracks get ``dq/dt`` at the keys, so values
+        and first derivatives agree at the keys and the curve in between is close to (not
+        exactly) the C1 spline. ``"linear"``/``"step"``/``"cubic"`` tracks are returned as
+        they are."""
+        if self.interpolation not in _SMOOTH:
+            return self
+        m_in, m_out = self.tangents()
+        if self.is_rotation:
+            q = self.values
+
+            def dq(w):
+                return 0.5 * _qmul(np.concatenate([np.zeros((len(w), 1)), w], axis=-1), q)
+
+            m_in, m_out = dq(m_in), dq(m_out)
+        return Track.make(
+            self.times, self.values, self.values.shape[1], "track", "cubic", m_in, m_out, self.ends
+        )
+
     # -- editing (new tracks; a Track is immutable) --------------------------------------
 
     def key_index(self, t: float, tol: float = 1e-9) -> int | None:

@@ -885,3 +885,28 @@ def test_a_motion_saved_to_glb_loads_back_as_a_motion(shared_data, tmp_path):
     assert back.frame_time == pytest.approx(src.frame_time, rel=1e-6)
     # float32 storage: within 1e-5 of the body's height
     assert np.abs(back.joint_positions() - src.joint_positions()).max() < 1e-5 * 180
+
+
+def test_smooth_keyframe_curves_are_written_as_cubic_splines(tmp_path):
+    # regression: "hermite"/"squad" tracks were written as LINEAR without a word
+    from animkit.data import load_default
+
+    wave = load_default().motions["wave"]
+    smooth = animkit.KeyframeMotion.from_motion(
+        wave.to_motion(10), np.arange(0, 20, 3), interpolation="squad"
+    )
+    animkit.save(smooth, tmp_path / "w.glb")
+    back = animkit.load_motion(tmp_path / "w.glb", fps=None)
+    times = np.linspace(smooth.start_time, smooth.start_time + smooth.duration, 97)
+    ours = animkit.kinematics.joint_positions_arrays(smooth.skeleton, *smooth.sample_arrays(times))
+    raw = animkit.load(tmp_path / "w.glb")
+    clip = raw.motions[0] if hasattr(raw, "motions") else raw
+    theirs = animkit.kinematics.joint_positions_arrays(clip.skeleton, *clip.sample_arrays(times))
+    h = smooth.skeleton.height()
+    # the linear reading of the same keys is off by far more than the cubic one
+    lin = animkit.KeyframeMotion.from_motion(wave.to_motion(10), np.arange(0, 20, 3))
+    lin_p = animkit.kinematics.joint_positions_arrays(lin.skeleton, *lin.sample_arrays(times))
+    err = np.abs(theirs - ours).max() / h
+    assert err < 0.2 * np.abs(lin_p - ours).max() / h
+    assert err < 2e-3
+    assert back.num_frames >= 2

@@ -87,6 +87,7 @@ def _xyzw(q: NDArray) -> NDArray:
 
 
 def _track_sampler(b: _Builder, track: Track, path: str) -> g.AnimationSampler:
+    track = track.as_cubic()  # hermite/squad curves: CUBICSPLINE with their key tangents
     times = b.add(track.times[:, None], "SCALAR", minmax=True)
     vals = track.values
     kind = "VEC4" if path == "rotation" else "VEC3"

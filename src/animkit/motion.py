@@ -35,8 +35,11 @@ from ._arrays import frozen
 from .clip import PoseArrays, SampleMode, locate, posture_from_arrays, wrap_times
 from .errors import MotionError
 from .rotations import (
+    quat_conjugate,
     quat_identity,
+    quat_mul,
     quat_slerp,
+    quat_to_rotvec,
     quat_unroll,
 )
 from .skeleton import Skeleton
@@ -559,57 +562,12 @@ Ends = Literal["clamp", "loop"]
 # --- curve helpers (arrays; quaternions (..., 4) w-first, rotation vectors (..., 3)) ---------
 
 
-def _qmul(a: NDArray, b: NDArray) -> NDArray:
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
-
-
-def _qconj(q: NDArray) -> NDArray:
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def _qrot(q: NDArray, v: NDArray) -> NDArray:
-    """Rotate vectors ``v (..., 3)`` by unit quaternions ``q (..., 4)``."""
-    w = q[..., :1]
-    u = q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
-
-
-def _log(q: NDArray) -> NDArray:
-    """Rotation vectors (angle in [0, pi]) of unit quaternions (either sign)."""
-    q = np.where(q[..., :1] < 0, -q, q)
-    v = q[..., 1:]
-    s = np.linalg.norm(v, axis=-1)
-    ang = 2.0 * np.arctan2(s, q[..., 0])
-    small = s < 1e-8
-    k = np.where(small, 2.0 + ang * ang / 12.0, ang / np.where(small, 1.0, s))
-    return k[..., None] * v
-
-
-def _exp(r: NDArray) -> NDArray:
-    """Unit quaternions of rotation vectors ``r (..., 3)``."""
-    th = np.linalg.norm(r, axis=-1)
-    small = th < 1e-6
-    k = np.where(small, 0.5 - th * th / 48.0, np.sin(0.5 * th) / np.where(small, 1.0, th))
-    return np.concatenate([np.cos(0.5 * th)[..., None], k[..., None] * r], axis=-1)
-
-
 def _key_slopes(times: NDArray, values: NDArray, quat: bool) -> NDArray:
     """``(K-1, ...)`` per-segment slopes: units/s, or for quaternions the constant angular
     velocity (rad/s, parent frame) of the slerp from key k to key k+1."""
     dt = np.diff(times).reshape((-1,) + (1,) * (values.ndim - 1))
     if quat:
-        return _log(_qmul(values[1:], _qconj(values[:-1]))) / dt
+        return quat_to_rotvec(quat_mul(values[1:], quat_conjugate(values[:-1]))) / dt
     return np.diff(values, axis=0) / dt
 
 
@@ -735,7 +693,7 @@ def squad_arrays(
     v1 = dt / 3.0 * _crot(conj[:, :-1], np.moveaxis(w_out, -1, 0)[:, :-1])
     v3 = dt / 3.0 * _crot(conj[:, 1:], np.moveaxis(w_in, -1, 0)[:, 1:])
     rel = _cmul(_cmul(_cexp(-v1), _cmul(conj[:, :-1], qc[:, 1:])), _cexp(-v3))
-    v2 = np.moveaxis(_log(np.moveaxis(rel, 0, -1)), -1, 0)
+    v2 = np.moveaxis(quat_to_rotvec(np.moveaxis(rel, 0, -1)), -1, 0)
     i0, i1, s = locate(times, t)
     shape = (-1, *(1,) * (q.ndim - 2))
     s = s.reshape(shape)
@@ -941,7 +899,7 @@ class Track:
         if self.is_rotation:
             q = self.sample(t)
             w = self.angular_velocity(t)
-            return 0.5 * _qmul(np.concatenate([np.zeros((t.size, 1)), w], axis=-1), q)
+            return 0.5 * quat_mul(np.concatenate([np.zeros((t.size, 1)), w], axis=-1), q)
         if self.interpolation == "step" or self.times.size < 2:
             return np.zeros((t.size, self.values.shape[1]))
         if self.interpolation in _SMOOTH:
@@ -979,7 +937,7 @@ class Track:
             n = np.linalg.norm(p, axis=-1, keepdims=True)
             q = p / n
             dq = (dp - q * np.sum(q * dp, axis=-1, keepdims=True)) / n
-            return np.where(inside, 2.0 * _qmul(dq, _qconj(q))[:, 1:], 0.0)
+            return np.where(inside, 2.0 * quat_mul(dq, quat_conjugate(q))[:, 1:], 0.0)
         i0, _, _ = locate(self.times, t)
         return np.where(inside, _key_slopes(self.times, self.values, True)[i0], 0.0)
 
@@ -997,7 +955,7 @@ class Track:
             q = self.values
 
             def dq(w):
-                return 0.5 * _qmul(np.concatenate([np.zeros((len(w), 1)), w], axis=-1), q)
+                return 0.5 * quat_mul(np.concatenate([np.zeros((len(w), 1)), w], axis=-1), q)
 
             m_in, m_out = dq(m_in), dq(m_out)
         return Track.make(

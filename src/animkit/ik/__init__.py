@@ -1,0 +1,16 @@
+"""Inverse kinematics: CCD, Jacobian methods (transpose, pseudo-inverse, damped least squares),
+FABRIK and analytic two-bone limbs, with several effectors, hinges and joint limits.
+
+``solve(posture, targets, method=...)`` solves one posture, ``solve_motion(motion, targets)``
+every frame of a motion, :class:`Solver` prepares a problem once for interactive use. One module
+per method (:mod:`~animkit.ik.ccd`, :mod:`~animkit.ik.jacobian`, :mod:`~animkit.ik.fabrik`,
+:mod:`~animkit.ik.analytic`); :mod:`~animkit.ik.problem` builds the problem shared by all of
+them from :meth:`Skeleton.chain <animkit.Skeleton.chain>` and the joints' DOF and limits.
+"""
+
+from __future__ import annotations
+
+from .problem import IKError
+from .solve import DEFAULT_ITERATIONS, METHODS, IKResult, Solver, solve, solve_motion
+
+__all__ = ["DEFAULT_ITERATIONS", "METHODS", "IKError", "IKResult", "Solver", "solve", "solve_motion"]

@@ -1,0 +1,388 @@
+"""The common IK API: :func:`solve` for one posture, :func:`solve_motion` for whole motions.
+
+Interactive use (an IK app recomputing on every drag, or showing the solver step by step):
+:class:`Solver` checks the skeleton side once (effectors, base, DOF, limits) and then solves
+postures cheaply; ``max_iterations=1`` from the last result's posture advances one iteration at
+a time, with the errors reported after each.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..motion import Motion, Posture
+from . import _kernels
+from .analytic import effector_errors, solve_analytic
+from .ccd import solve_ccd
+from .fabrik import solve_fabrik
+from .jacobian import JACOBIAN_METHODS, solve_jacobian
+from .problem import (
+    IKError,
+    Problem,
+    State,
+    build_problem,
+    check_orientations,
+    check_targets,
+    make_state,
+)
+
+__all__ = ["DEFAULT_ITERATIONS", "METHODS", "IKResult", "Solver", "solve", "solve_motion"]
+
+#: Solver names accepted by ``method=``.
+METHODS = ("ccd", "jacobian_transpose", "pinv", "dls", "fabrik", "analytic")
+#: Iteration budget per method when ``max_iterations`` is not given.
+DEFAULT_ITERATIONS = {
+    "ccd": 200,
+    "jacobian_transpose": 1000,
+    "pinv": 100,
+    "dls": 100,
+    "fabrik": 200,
+    "analytic": 1,
+}
+
+
+@dataclass(frozen=True, eq=False)
+class IKResult:
+    """The outcome of :func:`solve`.
+
+    Attributes:
+        posture: the solved posture (joints outside the chains keep their rotations).
+        converged: every effector within the tolerance (and orientation targets within
+            ``tolerance / chain length`` radians).
+        iterations: iterations (CCD: sweeps) used; 1 for ``"analytic"``.
+        errors: effector name -> distance from its target (skeleton units).
+        orientation_errors: effector name -> angle to its orientation target (radians), for
+            effectors with one.
+        tolerance: the tolerance used (skeleton units).
+        method: the method used.
+    """
+
+    posture: Posture
+    converged: bool
+    iterations: int
+    errors: dict[str, float]
+    orientation_errors: dict[str, float] = field(default_factory=dict)
+    tolerance: float = 0.0
+    method: str = "dls"
+
+    @property
+    def error(self) -> float:
+        """The largest effector distance."""
+        return max(self.errors.values()) if self.errors else 0.0
+
+
+def _check_method(method: object) -> str:
+    if method not in METHODS:
+        raise IKError(f"method: unknown IK method {method!r}; choose from {', '.join(METHODS)}")
+    return str(method)
+
+
+def _check_tolerance(tolerance: object, height: float) -> float:
+    if tolerance is None:
+        return 1e-4 * height
+    try:
+        tol = float(tolerance)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise IKError(f"tolerance: expected a positive number, got {tolerance!r}") from None
+    if not np.isfinite(tol) or tol <= 0:
+        raise IKError(f"tolerance: expected a positive finite number, got {tolerance!r}")
+    return tol
+
+
+def _check_iterations(max_iterations: object, method: str) -> int:
+    if max_iterations is None:
+        return DEFAULT_ITERATIONS[method]
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)):
+        raise IKError(f"max_iterations: expected a whole number, got {max_iterations!r}")
+    if max_iterations < 0:
+        raise IKError(f"max_iterations: must be >= 0, got {max_iterations}")
+    return int(max_iterations)
+
+
+def _check_pole(pole: Any, names: tuple[str, ...], frames: int | None) -> NDArray | None:
+    if pole is None:
+        return None
+    nf = 1 if frames is None else frames
+    shape = (3,) if frames is None else (frames, 3)
+    if not isinstance(pole, Mapping):
+        if len(names) != 1:
+            raise IKError("pole: with several effectors give a mapping effector -> pole point")
+        pole = {names[0]: pole}
+    out = np.full((nf, len(names), 3), np.nan)
+    for key, val in pole.items():
+        if key not in names:
+            raise IKError(f"pole: {key!r} is not one of the effectors in targets {list(names)}")
+        try:
+            v = np.asarray(val, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise IKError(f"pole[{key!r}]: expected numbers of shape {shape}") from None
+        if frames is not None and v.shape == (3,):
+            v = np.broadcast_to(v, (frames, 3))
+        if v.shape != shape:
+            raise IKError(f"pole[{key!r}]: expected shape {shape} or (3,), got {v.shape}")
+        if np.any(np.isinf(v)) or (frames is None and not np.all(np.isfinite(v))):
+            raise IKError(f"pole[{key!r}]: must be finite")
+        out[:, names.index(key)] = v.reshape(nf, 3)
+    return out
+
+
+def _unbend_hinges(problem: Problem, state: State) -> None:
+    """Move hinges that sit on a limit (a straight knee or elbow) a little inside their range.
+
+    A straight limb at its limit is a saddle for every iterative method: bending the hinge
+    moves the end sideways, so the first-order gain is zero while the limit blocks one of the
+    two directions, and the solver settles for the straight limb. 0.1 radians (or a quarter of
+    a narrower range) inside the limit removes the saddle.
+    """
+    for k in np.nonzero(problem.kind == 1)[0]:
+        lo, hi = problem.lo[k, 0], problem.hi[k, 0]
+        if not (np.isfinite(lo) and np.isfinite(hi)) or hi <= lo:
+            continue
+        d = min(0.1, 0.25 * (hi - lo))
+        th = state.params[:, k, 0]
+        state.params[:, k, 0] = np.where(th <= lo + 1e-9, lo + d, np.where(th >= hi - 1e-9, hi - d, th))
+
+
+def _run(
+    problem: Problem,
+    state: State,
+    method: str,
+    tol: float,
+    max_iter: int,
+    warm: bool,
+    pole: NDArray | None,
+) -> tuple[NDArray, NDArray, NDArray]:
+    if method != "analytic":
+        _unbend_hinges(problem, state)
+    _kernels.apply_params(problem.kind, problem.axes, problem.ndof, state.params, state.q)
+    if method == "analytic":
+        if max_iter > 0:
+            solve_analytic(problem, state, pole)
+        err, ori = effector_errors(problem, state)
+        return np.full(state.q.shape[0], min(max_iter, 1)), err, ori
+    kw = dict(tolerance=tol, max_iterations=max_iter, warm=warm)
+    if method == "ccd":
+        return solve_ccd(problem, state, **kw)
+    if method == "fabrik":
+        return solve_fabrik(problem, state, **kw)
+    return solve_jacobian(problem, state, method=method, **kw)
+
+
+class Solver:
+    """An IK problem prepared once for repeated solves (interactive dragging, stepping).
+
+    Args:
+        skeleton: the skeleton.
+        effectors: effector names (joints, segments or end sites), in the order the targets
+            will be given.
+        method, base, weights, move_root, tolerance, max_iterations: as for :func:`solve`.
+        orientations: names of the effectors that get orientation targets.
+    """
+
+    def __init__(
+        self,
+        skeleton: Any,
+        effectors: tuple[str, ...] | list[str],
+        *,
+        method: str = "dls",
+        base: str | int | None = None,
+        orientations: tuple[str, ...] | list[str] | None = None,
+        weights: Mapping[str, float] | None = None,
+        move_root: bool = False,
+        tolerance: float | None = None,
+        max_iterations: int | None = None,
+    ) -> None:
+        self.method = _check_method(method)
+        names = tuple(effectors)
+        oris = tuple(orientations or ())
+        if oris and self.method in ("ccd", "fabrik"):
+            raise IKError(
+                f"orientations: method={self.method!r} takes position targets only; use dls, "
+                "pinv, jacobian_transpose or analytic"
+            )
+        self.problem = build_problem(
+            skeleton,
+            names,
+            base=base,
+            weights=weights,
+            orientations=dict.fromkeys(oris, None),
+            move_root=move_root,
+        )
+        self.tolerance = _check_tolerance(tolerance, skeleton.height())
+        self.max_iterations = _check_iterations(max_iterations, self.method)
+        self._oris = oris
+
+    def solve(
+        self,
+        posture: Posture,
+        targets: Mapping[str, ArrayLike],
+        *,
+        orientations: Mapping[str, ArrayLike] | None = None,
+        pole: Any = None,
+        max_iterations: int | None = None,
+    ) -> IKResult:
+        """Solve one posture; ``targets`` (and ``orientations``) for the effectors given at
+        construction."""
+        if not isinstance(posture, Posture):
+            raise IKError(f"posture: expected an animkit.Posture, got {type(posture).__name__}")
+        p = self.problem
+        if posture.skeleton is not p.skeleton and not posture.skeleton.is_equivalent(p.skeleton):
+            raise IKError("posture: its skeleton is not the one this Solver was built for")
+        if not isinstance(targets, Mapping):
+            raise IKError("targets: expected a mapping effector name -> (3,) position")
+        extra = set(targets) - set(p.names)
+        if extra:
+            raise IKError(f"targets: {sorted(extra)!r} were not given when the Solver was made")
+        tg = check_targets(p.names, targets, None)
+        if orientations is not None:
+            bad = set(orientations) - set(self._oris)
+            if bad:
+                raise IKError(
+                    f"orientations: {sorted(bad)!r} not declared as orientation effectors"
+                )
+        ot, oa = check_orientations(p.names, orientations, None)
+        mi = self.max_iterations if max_iterations is None else _check_iterations(
+            max_iterations, self.method
+        )  # fmt: skip
+        pl = _check_pole(pole, p.names, None)
+        if pl is not None and self.method != "analytic":
+            raise IKError(f"pole: only method='analytic' takes a pole, not {self.method!r}")
+        tr = None if posture.translations is None else posture.translations[None]
+        state = make_state(
+            p, posture.rotations[None], posture.root_position[None], tr, tg, ot, oa
+        )
+        it, err, ori = _run(p, state, self.method, self.tolerance, mi, False, pl)
+        rot = np.array(posture.rotations)
+        rot[p.nodes] = state.q[0]
+        root = state.t[0, 0] if p.movroot and p.nodes[0] == 0 else posture.root_position
+        out = Posture(p.skeleton, rot, root, posture.translations, posture.scales)
+        errors = {n: float(err[0, e]) for e, n in enumerate(p.names)}
+        oerr = {n: float(ori[0, e]) for e, n in enumerate(p.names) if oa[0, e]}
+        ok = all(v <= self.tolerance for v in errors.values()) and all(
+            v * p.length <= self.tolerance for v in oerr.values()
+        )
+        return IKResult(out, ok, int(it[0]), errors, oerr, self.tolerance, self.method)
+
+
+def solve(
+    posture: Posture,
+    targets: Mapping[str, ArrayLike],
+    *,
+    method: str = "dls",
+    base: str | int | None = None,
+    orientations: Mapping[str, ArrayLike] | None = None,
+    weights: Mapping[str, float] | None = None,
+    move_root: bool = False,
+    tolerance: float | None = None,
+    max_iterations: int | None = None,
+    pole: Any = None,
+) -> IKResult:
+    """Inverse kinematics for one posture.
+
+    Args:
+        posture: the starting posture (its skeleton's DOF kinds and limits are obeyed).
+        targets: effector -> ``(3,)`` world position. An effector is a joint or segment name
+            (the joint's position) or an end-site name. Several effectors are solved together.
+        method: one of :data:`METHODS`: ``"ccd"``, ``"jacobian_transpose"``, ``"pinv"``,
+            ``"dls"`` (default), ``"fabrik"``, ``"analytic"`` (two-bone limbs, exact).
+        base: the joint each chain starts at (default: the root); it must be an ancestor of
+            every effector. Joints outside the chains keep their rotations.
+        orientations: optional effector -> ``(4,)`` world quaternion (w, x, y, z) of the
+            effector's segment (Jacobian methods and analytic).
+        weights: optional effector -> positive weight (Jacobian methods).
+        move_root: let the root's position and orientation change too (otherwise they stay).
+        tolerance: distance (skeleton units) below which an effector counts as reached;
+            default ``1e-4`` of the skeleton's height.
+        max_iterations: iteration budget (default :data:`DEFAULT_ITERATIONS`); ``1`` runs one
+            step, so repeated calls from the last posture show the solver step by step.
+        pole: ``"analytic"`` only: a ``(3,)`` world point the knee/elbow should point to, or a
+            mapping effector -> point.
+
+    Returns:
+        :class:`IKResult`. Unreachable targets give the chain stretched towards the target and
+        ``converged`` False; results are never NaN and every method stops.
+
+    Raises:
+        IKError: unknown effector or method, non-finite targets, a base that is not an ancestor
+            of an effector, a chain with no movable joint or zero length, bad weights.
+    """
+    if not isinstance(targets, Mapping):
+        raise IKError("targets: expected a mapping effector name -> (3,) position")
+    if not isinstance(posture, Posture):
+        raise IKError(f"posture: expected an animkit.Posture, got {type(posture).__name__}")
+    if orientations is not None and not isinstance(orientations, Mapping):
+        raise IKError("orientations: expected a mapping effector name -> (4,) quaternion")
+    solver = Solver(
+        posture.skeleton,
+        tuple(targets),
+        method=method,
+        base=base,
+        orientations=tuple(orientations or ()),
+        weights=weights,
+        move_root=move_root,
+        tolerance=tolerance,
+        max_iterations=max_iterations,
+    )
+    return solver.solve(posture, targets, orientations=orientations, pole=pole)
+
+
+def solve_motion(
+    motion: Motion,
+    targets: Mapping[str, ArrayLike],
+    *,
+    method: str = "dls",
+    base: str | int | None = None,
+    orientations: Mapping[str, ArrayLike] | None = None,
+    weights: Mapping[str, float] | None = None,
+    move_root: bool = False,
+    tolerance: float | None = None,
+    max_iterations: int | None = None,
+    pole: Any = None,
+) -> Motion:
+    """Inverse kinematics for every frame of a motion.
+
+    ``targets`` maps effector -> ``(F, 3)`` positions, a NaN row leaving the effector free in
+    that frame (its chain keeps the motion's rotations there); ``orientations`` likewise
+    ``(F, 4)``; ``pole`` ``(3,)`` or ``(F, 3)`` per effector. Other arguments as :func:`solve`.
+    ``"analytic"`` and ``"fabrik"`` solve all frames in one pass (numpy over frames, one
+    compiled loop); the iterative methods start each frame from the previous frame's solution
+    (warm start), so the redundant joints do not pop between frames. Returns a new
+    :class:`~animkit.Motion` (same frame time, name and translations).
+    """
+    if not isinstance(motion, Motion):
+        raise IKError(f"motion: expected an animkit.Motion, got {type(motion).__name__}")
+    if not isinstance(targets, Mapping):
+        raise IKError("targets: expected a mapping effector name -> (frames, 3) positions")
+    if orientations is not None and not isinstance(orientations, Mapping):
+        raise IKError("orientations: expected a mapping effector name -> (frames, 4)")
+    method = _check_method(method)
+    names = tuple(targets)
+    if orientations and method in ("ccd", "fabrik"):
+        raise IKError(f"orientations: method={method!r} takes position targets only")
+    sk = motion.skeleton
+    p = build_problem(
+        sk, names, base=base, weights=weights, orientations=orientations, move_root=move_root
+    )
+    nf = motion.num_frames
+    tg = check_targets(names, targets, nf)
+    ot, oa = check_orientations(names, orientations, nf)
+    tol = _check_tolerance(tolerance, sk.height())
+    mi = _check_iterations(max_iterations, method)
+    pl = _check_pole(pole, names, nf)
+    if pl is not None and method != "analytic":
+        raise IKError(f"pole: only method='analytic' takes a pole, not {method!r}")
+    state = make_state(p, motion.rotations, motion.root_positions, motion.translations, tg, ot, oa)
+    _run(p, state, method, tol, mi, True, pl)
+    # a joint changes only in frames where one of the effectors it serves is constrained
+    served = (state.active[:, :, None] & p.mask[None]).any(axis=1)  # (F, n)
+    rot = np.array(motion.rotations)
+    rot[:, p.nodes] = np.where(served[..., None], state.q, rot[:, p.nodes])
+    root = np.array(motion.root_positions)
+    if p.movroot and p.nodes[0] == 0:
+        root = np.where(served[:, :1], state.t[:, 0], root)
+    return motion.replace(rotations=rot, root_positions=root)

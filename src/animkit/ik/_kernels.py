@@ -88,21 +88,21 @@ def _quat_rotvec(q, out):
 @njit(**_OPT)
 def _params_quat(axes, ndof, params, out):
     """Local rotation of an Euler/hinge joint: product of rotations about ``axes[i]``."""
-    out[0] = 1.0
-    out[1] = 0.0
-    out[2] = 0.0
-    out[3] = 0.0
-    e = np.empty(4)
-    t = np.empty(4)
+    w, x, y, z = 1.0, 0.0, 0.0, 0.0
     for i in range(ndof):
         h = 0.5 * params[i]
         s = math.sin(h)
-        e[0] = math.cos(h)
-        e[1] = s * axes[i, 0]
-        e[2] = s * axes[i, 1]
-        e[3] = s * axes[i, 2]
-        _qmul(out, e, t)
-        out[:] = t
+        bw, bx, by, bz = math.cos(h), s * axes[i, 0], s * axes[i, 1], s * axes[i, 2]
+        w, x, y, z = (
+            w * bw - x * bx - y * by - z * bz,
+            w * bx + x * bw + y * bz - z * by,
+            w * by - x * bz + y * bw + z * bx,
+            w * bz + x * by - y * bx + z * bw,
+        )
+    out[0] = w
+    out[1] = x
+    out[2] = y
+    out[3] = z
 
 
 @njit(**_OPT)
@@ -283,7 +283,7 @@ def _turn_joint(k, kind, parent, axes, ndof, lo, hi, params, R, p, q, a_vecs, b_
         _rotate_ball(k, parent, R, c, q)
         _rot_vec(c, a_vecs[0])
         return
-    rounds = 1
+    rounds = 1 if kind[k] == 1 else 3
     n_ax = ndof[k]
     if kind[k] == 3:
         rounds = 3
@@ -458,9 +458,13 @@ def jacobian_solve(
                     row += 3
                 if o_active[f, e]:
                     _ori_error(o_target[f, e], R[o_node[e]], ov)
+                    na = math.sqrt(ov[0] ** 2 + ov[1] ** 2 + ov[2] ** 2)
+                    sc = 1.0
+                    if na > 0.5:
+                        sc = 0.5 / na
                     for i in range(3):
-                        r[row + i] = e_w[e] * length * ov[i]
-                        cost += r[row + i] ** 2
+                        r[row + i] = e_w[e] * length * sc * ov[i]
+                        cost += (e_w[e] * length * ov[i]) ** 2
                     row += 3
             worst = _max_err(out_err[f], out_ori[f], tol / tol_ang)
             if stop:
@@ -528,25 +532,42 @@ def jacobian_solve(
                     ):
                         J[:, col] = 0.0
                         g[col] = 0.0
-            if method == 0:
-                jg = J @ g
-                den = jg @ jg
-                dx = g * ((r @ jg) / den) if den > 0 else g * 0.0
-            else:
-                U, S, Vt = np.linalg.svd(J, full_matrices=False)
-                ur = U.T @ r
-                smax = S[0] if S.shape[0] else 0.0
-                if method == 1:
-                    inv = np.where(S > 1e-6 * max(smax, 1e-300), 1.0 / np.where(S > 0, S, 1.0), 0.0)
+            for _rep in range(3):
+                if method == 0:
+                    jg = J @ g
+                    den = jg @ jg
+                    dx = g * ((r @ jg) / den) if den > 0 else g * 0.0
                 else:
-                    # damping chosen from the smallest singular value (Maciejewski & Klein)
-                    eps = 0.05 * length
-                    smin = S[-1] if S.shape[0] else 0.0
-                    lam2 = 0.0
-                    if smin < eps:
-                        lam2 = (1.0 - (smin / eps) ** 2) * (0.1 * length) ** 2
-                    inv = S / (S * S + lam2 + 1e-300)
-                dx = Vt.T @ (inv * ur)
+                    U, S, Vt = np.linalg.svd(J, full_matrices=False)
+                    ur = U.T @ r
+                    smax = S[0] if S.shape[0] else 0.0
+                    if method == 1:
+                        inv = np.where(
+                            S > 1e-6 * max(smax, 1e-300), 1.0 / np.where(S > 0, S, 1.0), 0.0
+                        )
+                    else:
+                        # damping from the smallest singular value (Maciejewski & Klein)
+                        eps = 0.05 * length
+                        smin = S[-1] if S.shape[0] else 0.0
+                        lam2 = 0.0
+                        if smin < eps:
+                            lam2 = (1.0 - (smin / eps) ** 2) * (0.1 * length) ** 2
+                        inv = S / (S * S + lam2 + 1e-300)
+                    dx = Vt.T @ (inv * ur)
+                # DOFs on a limit that the step pushes further out: drop them and solve again
+                again = False
+                for col in range(nc):
+                    k = c_node[col]
+                    if k >= 0 and kind[k] != 3 and dx[col] != 0.0:
+                        i = c_dof[col]
+                        if (params[f, k, i] >= hi[k, i] - 1e-12 and dx[col] > 0) or (
+                            params[f, k, i] <= lo[k, i] + 1e-12 and dx[col] < 0
+                        ):
+                            J[:, col] = 0.0
+                            g[col] = 0.0
+                            again = True
+                if not again:
+                    break
             # cap rotations per step
             big = 0.0
             for col in range(nc):
@@ -700,6 +721,7 @@ def fabrik_solve(
                     if mask[e, k]:
                         pulled[k] = True
         it = 0
+        last = np.inf
         best = np.inf
         stale = 0
         q_best = q[f].copy()
@@ -804,11 +826,14 @@ def fabrik_solve(
                                 av, bv, nv)  # fmt: skip
             # hinges and limits: points placed off a hinge's plane or beyond a limit would
             # stall the point passes, so the constrained joints then take one CCD turn each
+            # (every joint, once the passes gain less than a tenth per iteration)
+            slow = total > 0.9 * last
+            last = total
             for e in range(m):
                 if not active[f, e]:
                     continue
                 for k in range(n - 1, -1, -1):
-                    if (kind[k] != 1 and kind[k] != 2) or not mask[e, k]:
+                    if kind[k] == 0 or (kind[k] == 3 and not slow) or not mask[e, k]:
                         continue
                     _fk(parent, t[f], q[f], R, p)
                     _effectors(e_node, e_off[f], R, p, ep)

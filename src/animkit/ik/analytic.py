@@ -37,6 +37,33 @@ from .problem import IKError, Problem, State, params_from_quats, quats_from_para
 __all__ = ["effector_errors", "node_frames", "solve_analytic"]
 
 
+def _qmul(a: NDArray, b: NDArray) -> NDArray:
+    """Hamilton product of unit quaternions (no normalisation, any leading shape)."""
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack(
+        (
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ),
+        axis=-1,
+    )
+
+
+def _qrot(q: NDArray, v: NDArray) -> NDArray:
+    """Rotate vectors ``v (..., 3)`` by unit quaternions ``q (..., 4)``."""
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def _conj(q: NDArray) -> NDArray:
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
 def node_frames(problem: Problem, state: State) -> tuple[NDArray, NDArray]:
     """World orientations ``(F, n, 4)`` and positions ``(F, n, 3)`` of the problem's joints."""
     q, t = state.q, state.t
@@ -47,8 +74,8 @@ def node_frames(problem: Problem, state: State) -> tuple[NDArray, NDArray]:
             wq[:, k] = q[:, k]
             wp[:, k] = t[:, k]
         else:
-            wq[:, k] = quat_mul(wq[:, a], q[:, k])
-            wp[:, k] = wp[:, a] + quat_apply(wq[:, a], t[:, k])
+            wq[:, k] = _qmul(wq[:, a], q[:, k])
+            wp[:, k] = wp[:, a] + _qrot(wq[:, a], t[:, k])
     return wq, wp
 
 
@@ -56,11 +83,13 @@ def effector_errors(problem: Problem, state: State) -> tuple[NDArray, NDArray]:
     """``(F, m)`` position errors and orientation errors (radians), -1 where free."""
     wq, wp = node_frames(problem, state)
     s = problem.e_node
-    pos = wp[:, s] + quat_apply(wq[:, s], state.e_off)
+    pos = wp[:, s] + _qrot(wq[:, s], state.e_off)
     err = np.where(state.active, np.linalg.norm(state.target - pos, axis=-1), -1.0)
-    d = quat_mul(state.o_target, quat_conjugate(wq[:, problem.o_node]))
-    ang = np.linalg.norm(quat_to_rotvec(d), axis=-1)
-    ori = np.where(state.o_active, ang, -1.0)
+    ori = np.full(err.shape, -1.0)
+    if np.any(state.o_active):
+        d = quat_mul(state.o_target, quat_conjugate(wq[:, problem.o_node]))
+        ang = np.linalg.norm(quat_to_rotvec(d), axis=-1)
+        ori = np.where(state.o_active, ang, -1.0)
     return err, ori
 
 
@@ -118,6 +147,8 @@ def solve_analytic(problem: Problem, state: State, pole: NDArray | None = None) 
     points (NaN rows: no pole for that effector and frame)."""
     check_two_bone(problem)
     nf = state.q.shape[0]
+    wq, wp = node_frames(problem, state)
+    changed: set[int] = set()
     for e in range(problem.num_effectors):
         act = state.active[:, e]
         if not np.any(act):
@@ -125,11 +156,18 @@ def solve_analytic(problem: Problem, state: State, pole: NDArray | None = None) 
         b = int(problem.e_node[e])
         a = int(problem.parent[b])
         pa_node = int(problem.parent[a])
-        wq, wp = node_frames(problem, state)
+        anc, k = set(), pa_node
+        while k >= 0:
+            anc.add(k)
+            k = int(problem.parent[k])
+        if anc & changed:  # an earlier effector moved a joint above this limb
+            wq, wp = node_frames(problem, state)
+            changed.clear()
+        changed.update((a, b))
         wpa = wq[:, pa_node] if pa_node >= 0 else np.broadcast_to([1.0, 0, 0, 0], (nf, 4))
         qa, qb = state.q[:, a], state.q[:, b]
         tb, off = state.t[:, b], state.e_off[:, e]
-        wa = quat_mul(wpa, qa)
+        wa = _qmul(wpa, qa)
         p_a = wp[:, a]
         target = state.target[:, e]
         d2 = np.sum((target - p_a) ** 2, axis=-1)
@@ -146,7 +184,7 @@ def solve_analytic(problem: Problem, state: State, pole: NDArray | None = None) 
             c = np.clip(k / np.where(rho > 1e-300, rho, 1.0), -1.0, 1.0)
             phi0 = np.arctan2(qq, pp)
             lo, hi = problem.lo[b, 0], problem.hi[b, 0]
-            cur = state.params[:, b, 0]
+            cur = 2.0 * np.arctan2(qb[:, 1:] @ ax, qb[:, 0])
             cands = []
             for sgn in (1.0, -1.0):
                 th = _wrap(phi0 + sgn * np.arccos(c))
@@ -159,9 +197,9 @@ def solve_analytic(problem: Problem, state: State, pole: NDArray | None = None) 
             par_b[:, 0] = th
             qb_new = quats_from_params(par_b, 1, 1, problem.axes[b])
         else:
-            p_b = p_a + quat_apply(wa, tb)
-            wb = quat_mul(wa, qb)
-            p_c = p_b + quat_apply(wb, off)
+            p_b = p_a + _qrot(wa, tb)
+            wb = _qmul(wa, qb)
+            p_c = p_b + _qrot(wb, off)
             va, vc = p_a - p_b, p_c - p_b
             nrm = np.cross(va, vc)
             bad = np.linalg.norm(nrm, axis=-1) < 1e-9 * np.linalg.norm(va, axis=-1) * np.maximum(
@@ -182,27 +220,27 @@ def solve_analytic(problem: Problem, state: State, pole: NDArray | None = None) 
             cosphi = np.sum(va * vc, -1) / np.maximum(l1 * l2, 1e-300)
             phi = np.arccos(np.clip(cosphi, -1.0, 1.0))
             want = np.arccos(np.clip((l1**2 + l2**2 - d2) / np.maximum(2 * l1 * l2, 1e-300), -1, 1))
-            loc_axis = quat_apply(quat_conjugate(wa), nrm)
-            qb_new = quat_mul(quat_from_axis_angle(loc_axis, want - phi), qb)
+            loc_axis = _qrot(_conj(wa), nrm)
+            qb_new = _qmul(quat_from_axis_angle(loc_axis, want - phi), qb)
             par_b, qb_new = _clamp_joint(problem, b, qb_new)
         # 2. the root-side joint: aim A -> C at the target, then swivel towards the pole
-        c_loc = tb + quat_apply(qb_new, off)
-        c_w = quat_apply(wa, c_loc)
+        c_loc = tb + _qrot(qb_new, off)
+        c_w = _qrot(wa, c_loc)
         w = target - p_a
         turn = quat_between(c_w, w)
         if pole is not None:
             pl = pole[:, e]
             has = ~np.isnan(pl).any(-1)
             wn = _unit(w)
-            bw = quat_apply(turn, quat_apply(wa, tb))
+            bw = _qrot(turn, _qrot(wa, tb))
             x = bw - np.sum(bw * wn, -1)[:, None] * wn
             y = np.where(has[:, None], pl, 0.0) - p_a
             y = y - np.sum(y * wn, -1)[:, None] * wn
             psi = np.arctan2(np.sum(wn * np.cross(x, y), -1), np.sum(x * y, -1))
             ok = has & (np.linalg.norm(x, axis=-1) > 1e-12) & (np.linalg.norm(y, axis=-1) > 1e-12)
             psi = np.where(ok, psi, 0.0)
-            turn = quat_mul(quat_from_axis_angle(wn, psi), turn)
-        qa_new = quat_mul(quat_conjugate(wpa), quat_mul(turn, wa))
+            turn = _qmul(quat_from_axis_angle(wn, psi), turn)
+        qa_new = _qmul(_conj(wpa), _qmul(turn, wa))
         par_a, qa_new = _clamp_joint(problem, a, qa_new)
         sel = act[:, None]
         state.q[:, a] = np.where(sel, qa_new, state.q[:, a])
@@ -218,8 +256,8 @@ def solve_analytic(problem: Problem, state: State, pole: NDArray | None = None) 
                     f"orientations[{problem.names[e]!r}]: method='analytic' sets the orientation "
                     "of the joint at the end of the two-bone chain only"
                 )
-            wb_new = quat_mul(wpa, quat_mul(state.q[:, a], state.q[:, b]))
-            qj = quat_mul(quat_conjugate(wb_new), state.o_target[:, e])
+            wb_new = _qmul(wpa, _qmul(state.q[:, a], state.q[:, b]))
+            qj = _qmul(_conj(wb_new), state.o_target[:, e])
             par_j, qj = _clamp_joint(problem, j, qj)
             state.q[:, j] = np.where(oa[:, None], qj, state.q[:, j])
             state.params[:, j] = np.where(oa[:, None], par_j, state.params[:, j])

@@ -25,6 +25,7 @@ its own segment.
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -114,7 +115,7 @@ def _resolve(skeleton: Skeleton, name: object) -> tuple[int, int, NDArray]:
         i = skeleton.end_site_names.index(name)
         return int(skeleton.end_site_parents[i]), -1, np.array(skeleton.end_site_offsets[i])
     known = [n for n in (*skeleton.names, *skeleton.end_site_names) if n]
-    close = [n for n in known if name.lower() in n.lower() or n.lower() in name.lower()][:5]
+    close = difflib.get_close_matches(name, known, n=4, cutoff=0.6)
     hint = f"; did you mean {', '.join(map(repr, close))}?" if close else ""
     raise IKError(
         f"targets: unknown effector {name!r}: not a joint, segment or end site of skeleton "
@@ -194,9 +195,12 @@ def params_from_quats(
 def quats_from_params(params: NDArray, kind: int, ndof: int, axes: NDArray) -> NDArray:
     """Local rotations ``(..., 4)`` from joint parameters ``(..., 3)`` (kinds 1 and 2)."""
     params = np.asarray(params, dtype=np.float64)
-    q = np.zeros((*params.shape[:-1], 4))
-    q[..., 0] = 1.0
-    for i in range(ndof):
+    if ndof == 0:
+        q = np.zeros((*params.shape[:-1], 4))
+        q[..., 0] = 1.0
+        return q
+    q = quat_from_axis_angle(axes[0], params[..., 0])
+    for i in range(1, ndof):
         q = quat_mul(q, quat_from_axis_angle(axes[i], params[..., i]))
     return q
 
@@ -426,9 +430,13 @@ def make_state(
     targets: NDArray,
     o_target: NDArray,
     o_active: NDArray,
+    *,
+    with_params: bool = True,
 ) -> State:
     """Per-frame kernel arrays from ``(F, J, 4)`` rotations, ``(F, 3)`` root positions and
-    optional ``(F, J, 3)`` translations; chain joints are clamped into their limits."""
+    optional ``(F, J, 3)`` translations. ``with_params``: the chain joints' parameters (the
+    iterative kernels clamp the joints into their limits from them); the analytic solver
+    computes what it needs itself."""
     sk = problem.skeleton
     nodes = problem.nodes
     nf = rotations.shape[0]
@@ -437,9 +445,9 @@ def make_state(
     for i, k in enumerate(nodes):
         if sk.parents[k] < 0:
             t[:, i] = root_positions if k == 0 else loc[:, k]
-    q = np.ascontiguousarray(quat_normalize(rotations[:, nodes]), dtype=np.float64)
+    q = np.ascontiguousarray(rotations[:, nodes], dtype=np.float64)  # unit (Posture, Motion)
     params = np.zeros((nf, len(nodes), 3))
-    for i in range(len(nodes)):
+    for i in range(len(nodes) if with_params else 0):
         kd = int(problem.kind[i])
         if kd in (1, 2):
             params[:, i] = params_from_quats(

@@ -148,6 +148,56 @@ def _unbend_hinges(problem: Problem, state: State) -> None:
         state.params[:, k, 0] = np.where(th <= lo + 1e-9, lo + d, np.where(th >= hi - 1e-9, hi - d, th))
 
 
+def _bend_to_distance(problem: Problem, state: State) -> bool:
+    """Set each chain hinge (elbow, knee) so that its parent joint is as far from the effector
+    as from the target (the law of cosines of the analytic solver, here on the current
+    posture). Returns whether anything changed.
+
+    A limb pinned straight at its hinge limit is a local minimum for the gradient-like methods
+    (the bend that would help needs the other sign); this puts the hinge in the right basin
+    before a second run.
+    """
+    from .analytic import _qrot, node_frames
+
+    changed = False
+    for e in range(problem.num_effectors):
+        for k in np.nonzero((problem.kind == 1) & problem.mask[e])[0]:
+            a = int(problem.parent[k])
+            if a < 0 or not problem.mask[e, a] or problem.kind[a] == 0:
+                continue
+            wq, wp = node_frames(problem, state)
+            s = int(problem.e_node[e])
+            pe = wp[:, s] + _qrot(wq[:, s], state.e_off[:, e])
+            wk = wq[:, k]
+            v = _qrot(wk * np.array([1.0, -1, -1, -1]), pe - wp[:, k])  # in k's frame
+            th0 = state.params[:, k, 0]
+            ax = problem.axes[k, 0]
+            # v rotated back by the current hinge angle: the point in the unrotated frame
+            v = _qrot(np.concatenate([np.cos(th0 / 2)[:, None], np.sin(th0 / 2)[:, None] * ax], -1), v)
+            u = state.t[:, k]
+            d2 = np.sum((state.target[:, e] - wp[:, a]) ** 2, -1)
+            va = v @ ax
+            pp = np.sum(u * (v - va[:, None] * ax), -1)
+            qq = np.sum(u * np.cross(ax, v), -1)
+            kk = 0.5 * (d2 - np.sum(u * u, -1) - np.sum(v * v, -1)) - (u @ ax) * va
+            rho = np.hypot(pp, qq)
+            c = np.clip(kk / np.where(rho > 1e-300, rho, 1.0), -1.0, 1.0)
+            phi0 = np.arctan2(qq, pp)
+            lo, hi = problem.lo[k, 0], problem.hi[k, 0]
+            best, miss = th0, np.abs(pp * np.cos(th0) + qq * np.sin(th0) - kk)
+            for sgn in (1.0, -1.0):
+                th = np.clip((phi0 + sgn * np.arccos(c) + np.pi) % (2 * np.pi) - np.pi, lo, hi)
+                m = np.abs(pp * np.cos(th) + qq * np.sin(th) - kk)
+                take = m < miss - 1e-12
+                best = np.where(take, th, best)
+                miss = np.where(take, m, miss)
+            if np.any(best != th0):
+                changed = True
+                state.params[:, k, 0] = best
+                _kernels.apply_params(problem.kind, problem.axes, problem.ndof, state.params, state.q)
+    return changed
+
+
 def _run(
     problem: Problem,
     state: State,
@@ -156,11 +206,13 @@ def _run(
     max_iter: int,
     warm: bool,
     pole: NDArray | None,
+    unbend: bool = True,
 ) -> tuple[NDArray, NDArray, NDArray]:
     if method != "analytic":
-        _unbend_hinges(problem, state)
-    _kernels.apply_params(problem.kind, problem.axes, problem.ndof, state.params, state.q)
-    if method == "analytic":
+        if unbend:
+            _unbend_hinges(problem, state)
+        _kernels.apply_params(problem.kind, problem.axes, problem.ndof, state.params, state.q)
+    else:
         if max_iter > 0:
             solve_analytic(problem, state, pole)
         err, ori = effector_errors(problem, state)
@@ -171,6 +223,14 @@ def _run(
     if method == "fabrik":
         return solve_fabrik(problem, state, **kw)
     return solve_jacobian(problem, state, method=method, **kw)
+
+
+def _reached(problem: Problem, err: NDArray, ori: NDArray, tol: float) -> bool:
+    return bool(np.all(err[0] <= tol) and np.all(ori[0] * problem.length <= tol))
+
+
+def _score(err: NDArray, ori: NDArray, problem: Problem) -> float:
+    return float(np.sum(np.maximum(err[0], 0.0)) + problem.length * np.sum(np.maximum(ori[0], 0)))
 
 
 class Solver:
@@ -254,18 +314,31 @@ class Solver:
             raise IKError(f"pole: only method='analytic' takes a pole, not {self.method!r}")
         tr = None if posture.translations is None else posture.translations[None]
         state = make_state(
-            p, posture.rotations[None], posture.root_position[None], tr, tg, ot, oa
+            p,
+            posture.rotations[None],
+            posture.root_position[None],
+            tr,
+            tg,
+            ot,
+            oa,
+            with_params=self.method != "analytic",
         )
         it, err, ori = _run(p, state, self.method, self.tolerance, mi, False, pl)
+        if self.method != "analytic" and mi > 1 and not _reached(p, err, ori, self.tolerance):
+            # stuck (a straight limb on its hinge limit?): bend the hinges to the target
+            # distance and run again from there; keep the better of the two
+            again = State(**{k: np.array(v) for k, v in vars(state).items()})
+            if _bend_to_distance(p, again):
+                it2, err2, ori2 = _run(p, again, self.method, self.tolerance, mi, False, pl, False)
+                if _score(err2, ori2, p) < _score(err, ori, p):
+                    state, err, ori, it = again, err2, ori2, it + it2
         rot = np.array(posture.rotations)
         rot[p.nodes] = state.q[0]
         root = state.t[0, 0] if p.movroot and p.nodes[0] == 0 else posture.root_position
         out = Posture(p.skeleton, rot, root, posture.translations, posture.scales)
         errors = {n: float(err[0, e]) for e, n in enumerate(p.names)}
         oerr = {n: float(ori[0, e]) for e, n in enumerate(p.names) if oa[0, e]}
-        ok = all(v <= self.tolerance for v in errors.values()) and all(
-            v * p.length <= self.tolerance for v in oerr.values()
-        )
+        ok = _reached(p, err, ori, self.tolerance)
         return IKResult(out, ok, int(it[0]), errors, oerr, self.tolerance, self.method)
 
 
@@ -376,7 +449,16 @@ def solve_motion(
     pl = _check_pole(pole, names, nf)
     if pl is not None and method != "analytic":
         raise IKError(f"pole: only method='analytic' takes a pole, not {method!r}")
-    state = make_state(p, motion.rotations, motion.root_positions, motion.translations, tg, ot, oa)
+    state = make_state(
+        p,
+        motion.rotations,
+        motion.root_positions,
+        motion.translations,
+        tg,
+        ot,
+        oa,
+        with_params=method != "analytic",
+    )
     _run(p, state, method, tol, mi, True, pl)
     # a joint changes only in frames where one of the effectors it serves is constrained
     served = (state.active[:, :, None] & p.mask[None]).any(axis=1)  # (F, n)

@@ -1,0 +1,410 @@
+"""Inverse kinematics: every method reaches reachable targets, respects hinges and limits,
+straightens towards unreachable targets, and rejects bad input by argument name.
+
+Targets come from forward kinematics of random postures within the limits (fixed seeds), so
+they are reachable; the results are checked with a forward kinematics written here with scipy
+(`fk_scipy`), not the library's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import animkit
+from animkit import Posture, ik
+from animkit.data import load_default
+
+MM = 1e-3
+ITERATIVE = ("ccd", "jacobian_transpose", "pinv", "dls", "fabrik")
+
+
+def _rot(q):
+    q = np.asarray(q, dtype=float)
+    return Rotation.from_quat(q[..., [1, 2, 3, 0]])
+
+
+def fk_scipy(posture):
+    """World joint positions (J, 3), end-site positions (E, 3) and segment rotations (J,)
+    by a plain loop with scipy rotations (the oracle)."""
+    sk = posture.skeleton
+    t = posture.local_translations()
+    rots = [None] * len(sk)
+    pos = np.zeros((len(sk), 3))
+    for j in range(len(sk)):
+        p = sk.parents[j]
+        r = _rot(posture.rotations[j])
+        if p < 0:
+            rots[j], pos[j] = r, t[j]
+        else:
+            rots[j] = rots[p] * r
+            pos[j] = pos[p] + rots[p].apply(np.array(t[j]))
+    sites = np.array(
+        [pos[s] + rots[s].apply(np.array(o)) for s, o in zip(sk.end_site_parents, sk.end_site_offsets)]
+    ).reshape(-1, 3)
+    return pos, sites, rots
+
+
+def point(posture, name):
+    sk = posture.skeleton
+    pos, sites, _ = fk_scipy(posture)
+    return pos[sk.index(name)] if name in sk else sites[sk.end_site_names.index(name)]
+
+
+def random_posture(sk, rng, joints=None, base=None):
+    """Random rotations within the limits (hinges about their axis) for ``joints``."""
+    q = np.array(base.rotations) if base is not None else np.tile([1.0, 0, 0, 0], (len(sk), 1))
+    for j in sk.joints[1:]:
+        if joints is not None and j.name not in joints:
+            continue
+        if j.dof == "hinge":
+            lo, hi = j.limits[0] if j.limits is not None else (-np.pi, np.pi)
+            q[j.index] = _rot_q(Rotation.from_rotvec(j.axis * rng.uniform(lo, hi)))
+        elif j.limits is not None:
+            ang = rng.uniform(j.limits[:, 0], j.limits[:, 1])
+            q[j.index] = _rot_q(Rotation.from_euler(j.rotation_order.upper(), ang))
+        else:
+            q[j.index] = _rot_q(Rotation.random(random_state=int(rng.integers(1 << 30))))
+    root = base.root_position if base is not None else sk.offsets[0]
+    return Posture(sk, q, root)
+
+
+def _rot_q(r):
+    x = r.as_quat()
+    return np.array([x[3], x[0], x[1], x[2]])
+
+
+@pytest.fixture(scope="module")
+def human():
+    return load_default().skeleton
+
+
+def check_limits(posture, joints):
+    """Hinges rotate about their axis only and every joint stays inside its limits."""
+    sk = posture.skeleton
+    for name in joints:
+        j = sk.joint(name)
+        q = posture.rotations[j.index]
+        if j.dof == "hinge":
+            rv = _rot(q).as_rotvec()
+            assert np.linalg.norm(np.cross(rv, j.axis)) < 1e-9, name
+            ang = rv @ j.axis
+            lo, hi = j.limits[0]
+            assert lo - 1e-9 <= ang <= hi + 1e-9, (name, ang)
+        elif j.limits is not None:
+            r = _rot(q)
+            a1 = r.as_euler(j.rotation_order.upper())
+            a2 = a1 + [np.pi, 0, np.pi]
+            a2[1] = np.pi - a1[1]
+            ok = False
+            for a in (a1, a2):
+                mid = j.limits.mean(axis=1)
+                a = mid + (a - mid + np.pi) % (2 * np.pi) - np.pi
+                if np.all(a >= j.limits[:, 0] - 1e-7) and np.all(a <= j.limits[:, 1] + 1e-7):
+                    ok = True
+            assert ok, (name, np.rad2deg(a1))
+
+
+ARM = ("left_clavicle", "left_upper_arm", "left_forearm", "left_hand")
+
+
+@pytest.mark.parametrize("method", ITERATIVE)
+def test_arm_reaches_random_targets_within_limits(human, method):
+    rng = np.random.default_rng(8)
+    rest = Posture.rest(human)
+    for _ in range(12):
+        goal = random_posture(human, rng, ARM)
+        target = point(goal, "left_fingertip")
+        r = ik.solve(rest, {"left_fingertip": target}, method=method, base="left_clavicle")
+        err = np.linalg.norm(point(r.posture, "left_fingertip") - target)
+        assert err < MM and r.converged, (method, err, r.iterations)
+        assert abs(r.errors["left_fingertip"] - err) < 1e-9
+        check_limits(r.posture, ARM)
+        # joints outside the chain keep their rotations, the root stays
+        outside = [i for i, n in enumerate(human.names) if n not in ARM]
+        np.testing.assert_array_equal(r.posture.rotations[outside], rest.rotations[outside])
+        np.testing.assert_array_equal(r.posture.root_position, rest.root_position)
+
+
+@pytest.mark.parametrize("method", ("dls", "pinv"))
+def test_full_body_four_effectors(human, method):
+    rng = np.random.default_rng(3)
+    rest = Posture.rest(human)
+    eff = ("left_hand", "right_hand", "left_foot", "right_foot")
+    for _ in range(8):
+        goal = random_posture(human, rng)
+        targets = {e: point(goal, e) for e in eff}
+        r = ik.solve(rest, targets, method=method)
+        for e in eff:
+            assert np.linalg.norm(point(r.posture, e) - targets[e]) < MM, (e, r.errors)
+        check_limits(r.posture, [j.name for j in human.joints[1:]])
+
+
+@pytest.mark.parametrize("method", ("ccd", "fabrik"))
+def test_position_methods_on_both_legs(human, method):
+    rng = np.random.default_rng(5)
+    rest = Posture.rest(human)
+    legs = ("left_thigh", "left_shin", "right_thigh", "right_shin")
+    for _ in range(8):
+        goal = random_posture(human, rng, legs)
+        targets = {e: point(goal, e) for e in ("left_foot", "right_foot")}
+        r = ik.solve(rest, targets, method=method)
+        for e, t in targets.items():
+            assert np.linalg.norm(point(r.posture, e) - t) < MM, (e, r.errors, r.iterations)
+        check_limits(r.posture, legs)
+
+
+@pytest.mark.parametrize("limb", [("left_upper_arm", "left_forearm", "left_hand"),
+                                  ("right_thigh", "right_shin", "right_foot")])  # fmt: skip
+def test_analytic_two_bone_is_exact(human, limb):
+    upper, middle, end = limb
+    rng = np.random.default_rng(11)
+    rest = Posture.rest(human)
+    for _ in range(20):
+        goal = random_posture(human, rng, (upper, middle))
+        pos, _, _ = fk_scipy(goal)
+        target = pos[human.index(end)]
+        pole = pos[human.index(middle)]  # the true elbow/knee: the solution is the same posture
+        r = ik.solve(rest, {end: target}, method="analytic", pole=pole)
+        got, _, _ = fk_scipy(r.posture)
+        assert r.iterations == 1 and r.converged
+        np.testing.assert_allclose(got[human.index(end)], target, atol=1e-9)
+        np.testing.assert_allclose(got[human.index(middle)], pole, atol=1e-9)
+        check_limits(r.posture, [middle])
+
+
+def test_analytic_orientation_target(human):
+    rng = np.random.default_rng(2)
+    rest = Posture.rest(human)
+    goal = random_posture(human, rng, ("left_upper_arm", "left_forearm", "left_hand"))
+    _, _, rots = fk_scipy(goal)
+    want = _rot_q(rots[human.index("left_hand")])
+    elbow = point(goal, "left_forearm")
+    r = ik.solve(rest, {"left_hand": point(goal, "left_hand")}, method="analytic",
+                 orientations={"left_hand": want}, pole=elbow)  # fmt: skip
+    _, _, got = fk_scipy(r.posture)
+    ang = (got[human.index("left_hand")] * _rot(want).inv()).magnitude()
+    assert ang < 1e-9 and r.error < 1e-9
+
+
+@pytest.mark.parametrize("method", ("dls", "pinv", "jacobian_transpose"))
+def test_jacobian_orientation_targets(human, method):
+    rng = np.random.default_rng(4)
+    rest = Posture.rest(human)
+    for _ in range(4):
+        goal = random_posture(human, rng, ARM)
+        _, _, rots = fk_scipy(goal)
+        want = _rot_q(rots[human.index("left_hand")])
+        r = ik.solve(rest, {"left_hand": point(goal, "left_hand")}, method=method,
+                     base="left_clavicle", orientations={"left_hand": want})  # fmt: skip
+        _, _, got = fk_scipy(r.posture)
+        ang = (got[human.index("left_hand")] * _rot(want).inv()).magnitude()
+        assert np.linalg.norm(point(r.posture, "left_hand") - point(goal, "left_hand")) < MM
+        assert ang < 1e-3, (method, ang, r.iterations)
+        assert r.orientation_errors["left_hand"] == pytest.approx(ang, abs=1e-9)
+
+
+@pytest.mark.parametrize("method", (*ITERATIVE, "analytic"))
+def test_unreachable_target_gives_straight_chain(human, method):
+    rest = Posture.rest(human)
+    shoulder = rest.joint_positions()[human.index("left_upper_arm")]
+    direction = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    target = shoulder + 5.0 * direction
+    r = ik.solve(rest, {"left_hand": target}, method=method, base="left_upper_arm")
+    assert not r.converged
+    assert np.all(np.isfinite(r.posture.rotations))
+    assert r.iterations <= ik.DEFAULT_ITERATIONS[method]
+    pos, _, _ = fk_scipy(r.posture)
+    elbow = pos[human.index("left_forearm")] - shoulder
+    wrist = pos[human.index("left_hand")] - shoulder
+    for v in (elbow, wrist):
+        cos = v @ direction / np.linalg.norm(v)
+        assert np.degrees(np.arccos(min(cos, 1.0))) < 1.0, (method, cos)
+    reach = 0.28 + 0.25
+    assert r.error == pytest.approx(5.0 - reach, abs=1e-3)
+
+
+def test_root_moves_only_when_asked(human):
+    rest = Posture.rest(human)
+    far = rest.joint_positions()[human.index("left_hand")] + [1.0, 0.5, 0.0]
+    fixed = ik.solve(rest, {"left_hand": far})
+    np.testing.assert_array_equal(fixed.posture.root_position, rest.root_position)
+    np.testing.assert_array_equal(fixed.posture.rotations[0], rest.rotations[0])
+    assert not fixed.converged
+    moved = ik.solve(rest, {"left_hand": far}, move_root=True)
+    assert moved.converged
+    assert np.linalg.norm(moved.posture.root_position - rest.root_position) > 0.1
+    assert np.linalg.norm(point(moved.posture, "left_hand") - far) < MM
+
+
+def test_results_are_deterministic(human):
+    rng = np.random.default_rng(9)
+    goal = random_posture(human, rng)
+    targets = {e: point(goal, e) for e in ("left_hand", "right_foot")}
+    rest = Posture.rest(human)
+    for method in ITERATIVE:
+        a = ik.solve(rest, targets, method=method)
+        b = ik.solve(rest, targets, method=method)
+        np.testing.assert_array_equal(a.posture.rotations, b.posture.rotations)
+        assert a.iterations == b.iterations
+
+
+def test_one_step_at_a_time(human):
+    """max_iterations=1 from the last posture advances the solver one step (for an app)."""
+    rng = np.random.default_rng(6)
+    goal = random_posture(human, rng, ARM)
+    target = {"left_fingertip": point(goal, "left_fingertip")}
+    solver = ik.Solver(human, ["left_fingertip"], method="dls", base="left_clavicle")
+    posture = Posture.rest(human)
+    errs = []
+    for _ in range(30):
+        res = solver.solve(posture, target, max_iterations=1)
+        posture = res.posture
+        errs.append(res.error)
+        if res.converged:
+            break
+    assert res.converged and len(errs) > 2
+    assert all(b <= a + 1e-12 for a, b in zip(errs, errs[1:]))
+    full = ik.solve(Posture.rest(human), target, base="left_clavicle")
+    assert full.iterations == len(errs)
+
+
+# ---------------------------------------------------------------- shared skeletons in metres
+
+SHARED = [
+    ("bvh/cmu_cgspeed_fairmotion/01_01.bvh", 0.05644, ("LeftHand", "RightFoot")),
+    ("bvh/bandai_namco/dataset-1_walk_normal_002.bvh", 0.01, ("Hand_L", "Foot_R")),
+    ("bvh/mixamo_via_bvh-python/test_freebvh.bvh", 0.01, ("mixamorig:LeftHand", "mixamorig:RightFoot")),
+    ("bvh/lafan1_resolved/Geno_stance.bvh", 0.01, None),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("rel,scale,effectors", SHARED, ids=lambda v: str(v).split("/")[-1])
+@pytest.mark.parametrize("method", ("dls", "ccd", "fabrik"))
+def test_shared_skeletons_in_metres(shared_data, rel, scale, effectors, method):
+    motion = animkit.load(shared_data / rel, scale=scale)
+    sk = motion.skeleton
+    if effectors is None:
+        eff = [n for n in sk.names if n.lower() in ("lefthand", "rightfoot")]
+        effectors = tuple(eff)
+    assert len(effectors) == 2 and all(e in sk for e in effectors)
+    assert 1.0 < sk.height() < 2.2  # metres
+    start = motion.posture(motion.num_frames // 2)
+    rng = np.random.default_rng(21)
+    chains = set()
+    for e in effectors:
+        chains.update(sk.names[k] for k in sk.chain(e)[1:-1])
+    for _ in range(3):
+        # a reachable goal: the chain joints turned by up to 0.5 rad from the start posture
+        q = np.array(start.rotations)
+        for name in chains:
+            k = sk.index(name)
+            turn = Rotation.from_rotvec(rng.normal(size=3) * 0.25)
+            q[k] = _rot_q(turn * _rot(q[k]))
+        goal = Posture(sk, q, start.root_position, start.translations)
+        targets = {e: point(goal, e) for e in effectors}
+        r = ik.solve(start, targets, method=method)
+        for e, t in targets.items():
+            assert np.linalg.norm(point(r.posture, e) - t) < MM, (e, r.errors, r.iterations)
+        assert r.converged
+
+
+# ---------------------------------------------------------------- whole motions
+
+
+def test_solve_motion_warm_start_without_popping(human):
+    walk = load_default().motion("walk", fps=30)
+    jp = walk.joint_positions()
+    k = human.index("left_hand")
+    tg = jp[:, k] + np.array([0.0, 0.05, 0.08]) * np.sin(np.linspace(0, np.pi, walk.num_frames))[:, None]
+    tg[:3] = np.nan  # free at the start
+    out = ik.solve_motion(walk, {"left_hand": tg}, method="dls", base="left_clavicle")
+    got = np.array([point(out.posture(f), "left_hand") for f in range(walk.num_frames)])
+    assert np.nanmax(np.linalg.norm(got - tg, axis=-1)) < MM
+    np.testing.assert_array_equal(out.rotations[:3], walk.rotations[:3])
+    # no popping: frame-to-frame joint rotation change stays close to the input's own
+    arm = [human.index(n) for n in ARM]
+    def steps(m):  # noqa: E306
+        r = _rot(m.rotations[:, arm])
+        return (r[1:] * r[:-1].inv()).magnitude()
+    assert steps(out)[4:].max() < steps(walk)[4:].max() + 0.05
+
+
+@pytest.mark.parametrize("method", ("analytic", "fabrik"))
+def test_solve_motion_matches_per_frame_solves(human, method):
+    walk = load_default().motion("walk", fps=15)
+    jp = walk.joint_positions()
+    tg = {e: jp[:, human.index(e)] + [0.0, 0.04, 0.02] for e in ("left_foot", "right_foot")}
+    tg["right_foot"][::4] = np.nan
+    out = ik.solve_motion(walk, tg, method=method)
+    for f in range(0, walk.num_frames, 5):
+        one = ik.solve(walk.posture(f), {e: v[f] for e, v in tg.items() if not np.isnan(v[f, 0])},
+                       method=method)  # fmt: skip
+        for e, v in tg.items():
+            if not np.isnan(v[f, 0]):
+                assert np.linalg.norm(point(out.posture(f), e) - v[f]) < MM
+        if method == "analytic":
+            np.testing.assert_allclose(out.rotations[f], one.posture.rotations, atol=1e-12)
+
+
+# ---------------------------------------------------------------- bad input
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(targets={"left_hnd": [0, 1, 0]}), r"targets: unknown effector 'left_hnd'.*left_hand"),
+        (dict(targets={"left_hand": [0, np.nan, 0]}), r"targets\['left_hand'\]: must be finite"),
+        (dict(targets={"left_hand": [0, np.inf, 0]}), r"targets\['left_hand'\]: must be finite"),
+        (dict(targets={"left_hand": [0, 1]}), r"targets\['left_hand'\]: expected shape \(3,\)"),
+        (dict(targets={"left_hand": [0, 1, 0]}, base="right_upper_arm"),
+         r"base: 'right_upper_arm' is not an ancestor of effector 'left_hand'"),
+        (dict(targets={"left_hand": [0, 1, 0]}, base="nope"), r"base: no joint 'nope'"),
+        (dict(targets={"left_hand": [0, 1, 0]}, base="left_hand"), r"base: .*zero length"),
+        (dict(targets={"spine": [0, 1, 0]}), r"targets: effector 'spine' has no joint that can"),
+        (dict(targets={"pelvis": [0, 1, 0]}), r"targets: effector 'pelvis' is a root"),
+        (dict(targets={"left_hand": [0, 1, 0]}, method="newton"), r"method: unknown IK method"),
+        (dict(targets={"left_hand": [0, 1, 0]}, weights={"left_hand": -1}),
+         r"weights\['left_hand'\]: must be positive"),
+        (dict(targets={"left_hand": [0, 1, 0]}, tolerance=0), r"tolerance:"),
+        (dict(targets={"left_hand": [0, 1, 0]}, max_iterations=-1), r"max_iterations:"),
+        (dict(targets={"left_hand": [0, 1, 0]}, method="ccd", orientations={"left_hand": [1, 0, 0, 0]}),
+         r"orientations: method='ccd' takes position targets only"),
+        (dict(targets={"left_hand": [0, 1, 0]}, orientations={"left_hand": [0, 0, 0, 0]}),
+         r"orientations\['left_hand'\]: must be finite non-zero"),
+        (dict(targets={"left_hand": [0, 1, 0]}, pole=[0, 0, 1]), r"pole: only method='analytic'"),
+        (dict(targets={"left_hand": [0, 1, 0]}, method="analytic", base="left_forearm"),
+         r"method='analytic': effector 'left_hand' needs a two-bone chain"),
+        (dict(targets=[("left_hand", [0, 1, 0])]), r"targets: expected a mapping"),
+        (dict(targets={}), r"targets: give at least one effector"),
+    ],
+)  # fmt: skip
+def test_bad_input_names_the_argument(human, kwargs, match):
+    targets = kwargs.pop("targets")
+    with pytest.raises(ik.IKError, match=match):
+        ik.solve(Posture.rest(human), targets, **kwargs)
+
+
+def test_zero_length_chain_on_a_shared_skeleton(shared_data):
+    """CMU 01_01's LeftFingerBase sits on LeftHand's origin (zero offset): turning LeftHand
+    cannot move it."""
+    motion = animkit.load(shared_data / "bvh/cmu_cgspeed_fairmotion/01_01.bvh", scale=0.05644)
+    with pytest.raises(ik.IKError, match=r"effector 'LeftFingerBase' has a zero-length chain"):
+        ik.solve(motion.posture(1), {"LeftFingerBase": [0, 0, 0]}, base="LeftHand")
+
+
+def test_solve_motion_bad_targets(human):
+    walk = load_default().motion("walk", fps=10)
+    n = walk.num_frames
+    with pytest.raises(ik.IKError, match=r"targets\['left_hand'\]: expected shape"):
+        ik.solve_motion(walk, {"left_hand": np.zeros((n + 1, 3))})
+    bad = np.zeros((n, 3))
+    bad[2, 1] = np.inf
+    with pytest.raises(ik.IKError, match=r"targets\['left_hand'\]: frame 2 is infinite"):
+        ik.solve_motion(walk, {"left_hand": bad})
+    bad[2] = [0, np.nan, 0]
+    with pytest.raises(ik.IKError, match=r"frame 2 is partly NaN"):
+        ik.solve_motion(walk, {"left_hand": bad})
+    with pytest.raises(ik.IKError, match=r"motion: expected an animkit.Motion"):
+        ik.solve_motion(walk.posture(0), {"left_hand": bad})

@@ -744,7 +744,7 @@ def fabrik_solve(
                 e_best[:] = out_err[f]
             else:
                 stale += 1
-            if worst <= tol or it >= max_iter or stale >= 8:
+            if worst <= tol or it >= max_iter or stale >= 25:
                 if stale > 0:  # end on the best iterate
                     q[f] = q_best
                     params[f] = p_best
@@ -815,7 +815,12 @@ def fabrik_solve(
                 _effectors(e_node, e_off[f], R, p, ep)
                 nv = 0
                 for x in range(npt):
-                    if pp[x] == k and pulled[x]:
+                    # the child points, and the grandchildren below a hinge: aligning those
+                    # too sets the twist that puts the hinge's plane through its target
+                    a = pp[x]
+                    if not pulled[x] or a < 0:
+                        continue
+                    if a == k or (a < n and pp[a] == k and kind[a] == 1):
                         src = ep[x - n] if x >= n else p[x]
                         for i in range(3):
                             av[nv, i] = src[i] - p[k, i]

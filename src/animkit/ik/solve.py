@@ -37,7 +37,7 @@ __all__ = ["DEFAULT_ITERATIONS", "METHODS", "IKResult", "Solver", "solve", "solv
 METHODS = ("ccd", "jacobian_transpose", "pinv", "dls", "fabrik", "analytic")
 #: Iteration budget per method when ``max_iterations`` is not given.
 DEFAULT_ITERATIONS = {
-    "ccd": 200,
+    "ccd": 500,
     "jacobian_transpose": 1000,
     "pinv": 100,
     "dls": 100,
@@ -148,7 +148,7 @@ def _unbend_hinges(problem: Problem, state: State) -> None:
         state.params[:, k, 0] = np.where(th <= lo + 1e-9, lo + d, np.where(th >= hi - 1e-9, hi - d, th))
 
 
-def _bend_to_distance(problem: Problem, state: State) -> bool:
+def _bend_to_distance(problem: Problem, state: State, todo: NDArray) -> bool:
     """Set each chain hinge (elbow, knee) so that its parent joint is as far from the effector
     as from the target (the law of cosines of the analytic solver, here on the current
     posture). Returns whether anything changed.
@@ -157,10 +157,14 @@ def _bend_to_distance(problem: Problem, state: State) -> bool:
     (the bend that would help needs the other sign); this puts the hinge in the right basin
     before a second run.
     """
+    from ..rotations import quat_between, quat_conjugate, quat_mul
     from .analytic import _qrot, node_frames
+    from .problem import params_from_quats, quats_from_params
 
     changed = False
     for e in range(problem.num_effectors):
+        if not np.any(todo[:, e]):
+            continue
         for k in np.nonzero((problem.kind == 1) & problem.mask[e])[0]:
             a = int(problem.parent[k])
             if a < 0 or not problem.mask[e, a] or problem.kind[a] == 0:
@@ -188,13 +192,30 @@ def _bend_to_distance(problem: Problem, state: State) -> bool:
             for sgn in (1.0, -1.0):
                 th = np.clip((phi0 + sgn * np.arccos(c) + np.pi) % (2 * np.pi) - np.pi, lo, hi)
                 m = np.abs(pp * np.cos(th) + qq * np.sin(th) - kk)
-                take = m < miss - 1e-12
+                take = (m < miss - 1e-12) & todo[:, e]
                 best = np.where(take, th, best)
                 miss = np.where(take, m, miss)
             if np.any(best != th0):
                 changed = True
                 state.params[:, k, 0] = best
                 _kernels.apply_params(problem.kind, problem.axes, problem.ndof, state.params, state.q)
+                # and aim the parent joint's line to the effector at the target
+                wq, wp = node_frames(problem, state)
+                pe = wp[:, s] + _qrot(wq[:, s], state.e_off[:, e])
+                turn = quat_between(pe - wp[:, a], state.target[:, e] - wp[:, a])
+                pa = int(problem.parent[a])
+                wpa = wq[:, pa] if pa >= 0 else np.array([[1.0, 0, 0, 0]])
+                qa = quat_mul(quat_conjugate(wpa), quat_mul(turn, wq[:, a]))
+                qa = np.where(todo[:, e : e + 1], qa, state.q[:, a])
+                kd = int(problem.kind[a])
+                if kd == 2:
+                    args = (kd, int(problem.ndof[a]), problem.axes[a])
+                    state.params[:, a] = params_from_quats(
+                        qa, *args, problem.lo[a], problem.hi[a], problem.orders[a]
+                    )
+                    state.q[:, a] = quats_from_params(state.params[:, a], *args)
+                else:
+                    state.q[:, a] = qa
     return changed
 
 
@@ -229,8 +250,37 @@ def _reached(problem: Problem, err: NDArray, ori: NDArray, tol: float) -> bool:
     return bool(np.all(err[0] <= tol) and np.all(ori[0] * problem.length <= tol))
 
 
-def _score(err: NDArray, ori: NDArray, problem: Problem) -> float:
-    return float(np.sum(np.maximum(err[0], 0.0)) + problem.length * np.sum(np.maximum(ori[0], 0)))
+def _frames_reached(problem: Problem, err: NDArray, ori: NDArray, tol: float) -> NDArray:
+    return np.all(err <= tol, axis=-1) & np.all(ori * problem.length <= tol, axis=-1)
+
+
+def _score(err: NDArray, ori: NDArray, problem: Problem) -> NDArray:
+    """(F,) summed position and (length-scaled) orientation errors."""
+    return np.sum(np.maximum(err, 0.0), -1) + problem.length * np.sum(np.maximum(ori, 0.0), -1)
+
+
+def _retry(problem, state, it, err, ori, method, tol, max_iter, pole):
+    """Frames that did not converge (a straight limb on its hinge limit is the usual reason):
+    bend the hinges to the target distance, aim the limbs, run again from there and keep
+    whichever of the two results is closer. Works on ``state`` in place."""
+    if method == "analytic" or max_iter <= 1:
+        return it, err, ori
+    bad = np.nonzero(~_frames_reached(problem, err, ori, tol))[0]
+    if bad.size == 0:
+        return it, err, ori
+    sub = State(**{k: np.ascontiguousarray(v[bad]) for k, v in vars(state).items()})
+    todo = err[bad] > tol
+    if not _bend_to_distance(problem, sub, todo):
+        return it, err, ori
+    it2, err2, ori2 = _run(problem, sub, method, tol, max_iter, False, pole, False)
+    better = _score(err2, ori2, problem) < _score(err[bad], ori[bad], problem)
+    take = bad[better]
+    for k, v in vars(state).items():
+        v[take] = getattr(sub, k)[better]
+    it, err, ori = it.copy(), err.copy(), ori.copy()
+    it[bad] += it2
+    err[take], ori[take] = err2[better], ori2[better]
+    return it, err, ori
 
 
 class Solver:
@@ -324,14 +374,7 @@ class Solver:
             with_params=self.method != "analytic",
         )
         it, err, ori = _run(p, state, self.method, self.tolerance, mi, False, pl)
-        if self.method != "analytic" and mi > 1 and not _reached(p, err, ori, self.tolerance):
-            # stuck (a straight limb on its hinge limit?): bend the hinges to the target
-            # distance and run again from there; keep the better of the two
-            again = State(**{k: np.array(v) for k, v in vars(state).items()})
-            if _bend_to_distance(p, again):
-                it2, err2, ori2 = _run(p, again, self.method, self.tolerance, mi, False, pl, False)
-                if _score(err2, ori2, p) < _score(err, ori, p):
-                    state, err, ori, it = again, err2, ori2, it + it2
+        it, err, ori = _retry(p, state, it, err, ori, self.method, self.tolerance, mi, pl)
         rot = np.array(posture.rotations)
         rot[p.nodes] = state.q[0]
         root = state.t[0, 0] if p.movroot and p.nodes[0] == 0 else posture.root_position
@@ -459,7 +502,8 @@ def solve_motion(
         oa,
         with_params=method != "analytic",
     )
-    _run(p, state, method, tol, mi, True, pl)
+    it, err, ori = _run(p, state, method, tol, mi, True, pl)
+    _retry(p, state, it, err, ori, method, tol, mi, pl)
     # a joint changes only in frames where one of the effectors it serves is constrained
     served = (state.active[:, :, None] & p.mask[None]).any(axis=1)  # (F, n)
     rot = np.array(motion.rotations)

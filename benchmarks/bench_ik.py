@@ -32,7 +32,9 @@ from animkit import Motion, Posture, Skeleton, ik  # noqa: E402
 from animkit.data import load_default  # noqa: E402
 from animkit.rotations import euler_to_quat, quat_from_axis_angle  # noqa: E402
 
-AXES = np.array([[0, 0, 1], [1, 0, 0], [0, 0, 1], [1, 0, 0], [0, 0, 1], [1, 0, 0], [0, 0, 1]], float)
+AXES = np.array(
+    [[0, 0, 1], [1, 0, 0], [0, 0, 1], [1, 0, 0], [0, 0, 1], [1, 0, 0], [0, 0, 1]], float
+)
 LINK = 0.15
 TOOL = 0.10
 LIMIT = np.deg2rad(150.0)
@@ -84,7 +86,9 @@ def row(name, ts, its, errs, conv, limit_ms):
 
 def header(title):
     print(f"\n{title}")
-    print(f"{'':<34} {'med ms':>8} {'max ms':>8} {'iters':>6} {'err mm':>9} {'conv':>7} {'limit':>6}")
+    print(
+        f"{'':<34} {'med ms':>8} {'max ms':>8} {'iters':>6} {'err mm':>9} {'conv':>7} {'limit':>6}"
+    )
 
 
 def bench_chain(n: int, peers: bool) -> None:
@@ -98,8 +102,10 @@ def bench_chain(n: int, peers: bool) -> None:
         solver = ik.Solver(sk, ["tool"], method=method, tolerance=1e-3)
         solver.solve(rest, {"tool": targets[0]})  # compile / load the kernels
         res, ts = timed(lambda i, s=solver: s.solve(rest, {"tool": targets[i]}), n)
-        row(f"{method} (Solver)", ts, [r.iterations for r in res], [r.error for r in res],
-            [r.converged for r in res], 1.0 if method in ("ccd", "dls", "fabrik") else None)  # fmt: skip
+        limit = 1.0 if method in ("ccd", "dls", "fabrik") else None
+        its, errs, conv = ([r.iterations for r in res], [r.error for r in res],
+                           [r.converged for r in res])  # fmt: skip
+        row(f"{method} (Solver)", ts, its, errs, conv, limit)
         res, ts = timed(
             lambda i, m=method: ik.solve(rest, {"tool": targets[i]}, method=m, tolerance=1e-3), n
         )
@@ -125,8 +131,12 @@ def bench_chain(n: int, peers: bool) -> None:
             )
         )
     links.append(
-        URDFLink(name="tool", origin_translation=[0, LINK + TOOL, 0],
-                 origin_orientation=[0, 0, 0], joint_type="fixed")  # fmt: skip
+        URDFLink(
+            name="tool",
+            origin_translation=[0, LINK + TOOL, 0],
+            origin_orientation=[0, 0, 0],
+            joint_type="fixed",
+        )
     )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -136,7 +146,10 @@ def bench_chain(n: int, peers: bool) -> None:
         fk = chain.forward_kinematics([0, *angles[0], 0])[:3, 3]
         assert np.allclose(fk, targets[0], atol=1e-9), (fk, targets[0])
         sol, ts = timed(lambda i: chain.inverse_kinematics(targets[i], initial_position=start), n)
-    errs = [np.linalg.norm(chain.forward_kinematics(s)[:3, 3] - t) for s, t in zip(sol, targets)]
+    errs = [
+        np.linalg.norm(chain.forward_kinematics(s)[:3, 3] - t)
+        for s, t in zip(sol, targets, strict=True)
+    ]
     row("ikpy 4 (scipy L-BFGS-B)", ts, None, errs, [e <= 1e-3 for e in errs], None)
 
 
@@ -148,7 +161,9 @@ def random_humanoid(sk: Skeleton, rng) -> Posture:
             th = rng.uniform(*j.limits[0])
             q[j.index] = quat_from_axis_angle(j.axis, th)
         elif j.limits is not None:
-            q[j.index] = euler_to_quat(rng.uniform(j.limits[:, 0], j.limits[:, 1]), j.rotation_order)
+            q[j.index] = euler_to_quat(
+                rng.uniform(j.limits[:, 0], j.limits[:, 1]), j.rotation_order
+            )
         else:
             v = rng.normal(size=4)
             q[j.index] = v / np.linalg.norm(v)
@@ -165,8 +180,8 @@ def bench_body(n: int) -> None:
     header(f"humanoid, 4 effectors (wrists, ankles), {n} targets, tolerance 1e-4 x height")
     for method in ("dls", "pinv", "ccd", "fabrik"):
         solver = ik.Solver(sk, eff, method=method)
-        solver.solve(rest, dict(zip(eff, goals[0])))
-        res, ts = timed(lambda i, s=solver: s.solve(rest, dict(zip(eff, goals[i]))), n)
+        solver.solve(rest, dict(zip(eff, goals[0], strict=True)))
+        res, ts = timed(lambda i, s=solver: s.solve(rest, dict(zip(eff, goals[i], strict=True))), n)
         row(f"{method} (Solver)", ts, [r.iterations for r in res], [r.error for r in res],
             [r.converged for r in res], 5.0 if method == "dls" else None)  # fmt: skip
 

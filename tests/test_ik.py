@@ -8,6 +8,8 @@ they are reachable; the results are checked with a forward kinematics written he
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -41,7 +43,10 @@ def fk_scipy(posture):
             rots[j] = rots[p] * r
             pos[j] = pos[p] + rots[p].apply(np.array(t[j]))
     sites = np.array(
-        [pos[s] + rots[s].apply(np.array(o)) for s, o in zip(sk.end_site_parents, sk.end_site_offsets)]
+        [
+            pos[s] + rots[s].apply(np.array(o))
+            for s, o in zip(sk.end_site_parents, sk.end_site_offsets, strict=True)
+        ]
     ).reshape(-1, 3)
     return pos, sites, rots
 
@@ -95,7 +100,7 @@ def check_limits(posture, joints):
         elif j.limits is not None:
             r = _rot(q)
             a1 = r.as_euler(j.rotation_order.upper())
-            a2 = a1 + [np.pi, 0, np.pi]
+            a2 = a1 + np.array([np.pi, 0, np.pi])
             a2[1] = np.pi - a1[1]
             ok = False
             for a in (a1, a2):
@@ -265,7 +270,7 @@ def test_one_step_at_a_time(human):
         if res.converged:
             break
     assert res.converged and len(errs) > 2
-    assert all(b <= a + 1e-12 for a, b in zip(errs, errs[1:]))
+    assert all(b <= a + 1e-12 for a, b in itertools.pairwise(errs))
     full = ik.solve(Posture.rest(human), target, base="left_clavicle")
     assert full.iterations == len(errs)
 
@@ -275,7 +280,8 @@ def test_one_step_at_a_time(human):
 SHARED = [
     ("bvh/cmu_cgspeed_fairmotion/01_01.bvh", 0.05644, ("LeftHand", "RightFoot")),
     ("bvh/bandai_namco/dataset-1_walk_normal_002.bvh", 0.01, ("Hand_L", "Foot_R")),
-    ("bvh/mixamo_via_bvh-python/test_freebvh.bvh", 0.01, ("mixamorig:LeftHand", "mixamorig:RightFoot")),
+    ("bvh/mixamo_via_bvh-python/test_freebvh.bvh", 0.01, ("mixamorig:LeftHand",
+                                                           "mixamorig:RightFoot")),
     ("bvh/lafan1_resolved/Geno_stance.bvh", 0.01, None),
 ]  # fmt: skip
 
@@ -321,7 +327,10 @@ def test_solve_motion_warm_start_without_popping(human):
     walk = load_default().motion("walk", fps=30)
     jp = walk.joint_positions()
     k = human.index("left_hand")
-    tg = jp[:, k] + np.array([0.0, 0.05, 0.08]) * np.sin(np.linspace(0, np.pi, walk.num_frames))[:, None]
+    tg = (
+        jp[:, k]
+        + np.array([0.0, 0.05, 0.08]) * np.sin(np.linspace(0, np.pi, walk.num_frames))[:, None]
+    )
     tg[:3] = np.nan  # free at the start
     out = ik.solve_motion(walk, {"left_hand": tg}, method="dls", base="left_clavicle")
     got = np.array([point(out.posture(f), "left_hand") for f in range(walk.num_frames)])
@@ -329,9 +338,11 @@ def test_solve_motion_warm_start_without_popping(human):
     np.testing.assert_array_equal(out.rotations[:3], walk.rotations[:3])
     # no popping: frame-to-frame joint rotation change stays close to the input's own
     arm = [human.index(n) for n in ARM]
-    def steps(m):  # noqa: E306
+
+    def steps(m):
         r = _rot(m.rotations[:, arm])
         return (r[1:] * r[:-1].inv()).magnitude()
+
     assert steps(out)[4:].max() < steps(walk)[4:].max() + 0.05
 
 
@@ -373,7 +384,8 @@ def test_solve_motion_matches_per_frame_solves(human, method):
          r"weights\['left_hand'\]: must be positive"),
         (dict(targets={"left_hand": [0, 1, 0]}, tolerance=0), r"tolerance:"),
         (dict(targets={"left_hand": [0, 1, 0]}, max_iterations=-1), r"max_iterations:"),
-        (dict(targets={"left_hand": [0, 1, 0]}, method="ccd", orientations={"left_hand": [1, 0, 0, 0]}),
+        (dict(targets={"left_hand": [0, 1, 0]}, method="ccd",
+              orientations={"left_hand": [1, 0, 0, 0]}),
          r"orientations: method='ccd' takes position targets only"),
         (dict(targets={"left_hand": [0, 1, 0]}, orientations={"left_hand": [0, 0, 0, 0]}),
          r"orientations\['left_hand'\]: must be finite non-zero"),

@@ -11,7 +11,7 @@ leading dimensions.
 
 from __future__ import annotations
 
-from . import blending, body, contacts, editing, interpolation, rotations, trajectory
+from . import blending, body, contacts, editing, ik, interpolation, rotations, trajectory
 from .action import Action
 from .blending import BlendSpace, blend_motions
 from .clip import Clip, PoseArrays
@@ -58,6 +58,7 @@ __all__ = [
     "contacts",
     "editing",
     "forward_kinematics",
+    "ik",
     "interpolation",
     "load",
     "load_motion",

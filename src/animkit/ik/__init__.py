@@ -13,4 +13,12 @@ from __future__ import annotations
 from .problem import IKError
 from .solve import DEFAULT_ITERATIONS, METHODS, IKResult, Solver, solve, solve_motion
 
-__all__ = ["DEFAULT_ITERATIONS", "METHODS", "IKError", "IKResult", "Solver", "solve", "solve_motion"]
+__all__ = [
+    "DEFAULT_ITERATIONS",
+    "METHODS",
+    "IKError",
+    "IKResult",
+    "Solver",
+    "solve",
+    "solve_motion",
+]

@@ -125,7 +125,9 @@ def _fk(parent, t, q, R, p):
             p[k] = t[k]
         else:
             for i in range(3):
-                p[k, i] = p[a, i] + R[a, i, 0] * t[k, 0] + R[a, i, 1] * t[k, 1] + R[a, i, 2] * t[k, 2]
+                p[k, i] = (
+                    p[a, i] + R[a, i, 0] * t[k, 0] + R[a, i, 1] * t[k, 1] + R[a, i, 2] * t[k, 2]
+                )
                 for j in range(3):
                     R[k, i, j] = R[a, i, 0] * m[0, j] + R[a, i, 1] * m[1, j] + R[a, i, 2] * m[2, j]
 
@@ -135,7 +137,12 @@ def _effectors(e_node, e_off, R, p, out):
     for e in range(e_node.shape[0]):
         s = e_node[e]
         for i in range(3):
-            out[e, i] = p[s, i] + R[s, i, 0] * e_off[e, 0] + R[s, i, 1] * e_off[e, 1] + R[s, i, 2] * e_off[e, 2]
+            out[e, i] = (
+                p[s, i]
+                + R[s, i, 0] * e_off[e, 0]
+                + R[s, i, 1] * e_off[e, 1]
+                + R[s, i, 2] * e_off[e, 2]
+            )
 
 
 @njit(**_OPT)

@@ -25,7 +25,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..rotations import (
-    quat_apply,
     quat_between,
     quat_conjugate,
     quat_from_axis_angle,

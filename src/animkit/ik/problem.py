@@ -336,10 +336,12 @@ def build_problem(
         e_joint=np.array([r[1] for r in resolved], dtype=np.int64),
         e_site=np.array([r[2] for r in resolved]).reshape(m, 3),
         o_node=np.array(
-            [pos[r[1]] if (nm in has_ori and r[1] >= 0) else pos[r[0]]
-             for nm, r in zip(effectors, resolved, strict=True)],
+            [
+                pos[r[1]] if (nm in has_ori and r[1] >= 0) else pos[r[0]]
+                for nm, r in zip(effectors, resolved, strict=True)
+            ],
             dtype=np.int64,
-        ),  # fmt: skip
+        ),
         weights=w,
         base=int(paths[0][-1]) if b is None else b,
         length=max(max(lengths), 1e-12),
@@ -406,7 +408,9 @@ def check_orientations(
         try:
             v = np.asarray(orientations[name], dtype=np.float64)
         except (TypeError, ValueError):
-            raise IKError(f"orientations[{name!r}]: expected a quaternion of shape {shape}") from None
+            raise IKError(
+                f"orientations[{name!r}]: expected a quaternion of shape {shape}"
+            ) from None
         if v.shape != shape:
             raise IKError(f"orientations[{name!r}]: expected shape {shape}, got {v.shape}")
         v = v.reshape(nf, 4)
@@ -469,4 +473,3 @@ def make_state(
         o_target=np.ascontiguousarray(o_target),
         o_active=np.ascontiguousarray(o_active & active),
     )
-

@@ -20,7 +20,7 @@ from . import _kernels
 from .analytic import effector_errors, solve_analytic
 from .ccd import solve_ccd
 from .fabrik import solve_fabrik
-from .jacobian import JACOBIAN_METHODS, solve_jacobian
+from .jacobian import solve_jacobian
 from .problem import (
     IKError,
     Problem,
@@ -145,7 +145,9 @@ def _unbend_hinges(problem: Problem, state: State) -> None:
             continue
         d = min(0.1, 0.25 * (hi - lo))
         th = state.params[:, k, 0]
-        state.params[:, k, 0] = np.where(th <= lo + 1e-9, lo + d, np.where(th >= hi - 1e-9, hi - d, th))
+        state.params[:, k, 0] = np.where(
+            th <= lo + 1e-9, lo + d, np.where(th >= hi - 1e-9, hi - d, th)
+        )
 
 
 def _bend_to_distance(problem: Problem, state: State, todo: NDArray) -> bool:
@@ -177,7 +179,9 @@ def _bend_to_distance(problem: Problem, state: State, todo: NDArray) -> bool:
             th0 = state.params[:, k, 0]
             ax = problem.axes[k, 0]
             # v rotated back by the current hinge angle: the point in the unrotated frame
-            v = _qrot(np.concatenate([np.cos(th0 / 2)[:, None], np.sin(th0 / 2)[:, None] * ax], -1), v)
+            v = _qrot(
+                np.concatenate([np.cos(th0 / 2)[:, None], np.sin(th0 / 2)[:, None] * ax], -1), v
+            )
             u = state.t[:, k]
             d2 = np.sum((state.target[:, e] - wp[:, a]) ** 2, -1)
             va = v @ ax
@@ -198,7 +202,9 @@ def _bend_to_distance(problem: Problem, state: State, todo: NDArray) -> bool:
             if np.any(best != th0):
                 changed = True
                 state.params[:, k, 0] = best
-                _kernels.apply_params(problem.kind, problem.axes, problem.ndof, state.params, state.q)
+                _kernels.apply_params(
+                    problem.kind, problem.axes, problem.ndof, state.params, state.q
+                )
                 # and aim the parent joint's line to the effector at the target
                 wq, wp = node_frames(problem, state)
                 pe = wp[:, s] + _qrot(wq[:, s], state.e_off[:, e])

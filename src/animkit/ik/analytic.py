@@ -51,12 +51,19 @@ def _qmul(a: NDArray, b: NDArray) -> NDArray:
     )
 
 
+def _cross(a: NDArray, b: NDArray) -> NDArray:
+    """Cross products of ``(..., 3)`` arrays (np.cross has a large fixed cost)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 def _qrot(q: NDArray, v: NDArray) -> NDArray:
     """Rotate vectors ``v (..., 3)`` by unit quaternions ``q (..., 4)``."""
     w = q[..., :1]
     u = q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    t = 2.0 * _cross(u, v)
+    return v + w * t + _cross(u, t)
 
 
 def _conj(q: NDArray) -> NDArray:
@@ -177,7 +184,7 @@ def solve_analytic(problem: Problem, state: State, pole: NDArray | None = None) 
             va = v @ ax
             v_perp = v - va[:, None] * ax
             pp = np.sum(u * v_perp, axis=-1)
-            qq = np.sum(u * np.cross(ax, v), axis=-1)
+            qq = np.sum(u * _cross(ax, v), axis=-1)
             k = 0.5 * (d2 - np.sum(u * u, -1) - np.sum(v * v, -1)) - (u @ ax) * va
             rho = np.hypot(pp, qq)
             c = np.clip(k / np.where(rho > 1e-300, rho, 1.0), -1.0, 1.0)
@@ -200,16 +207,16 @@ def solve_analytic(problem: Problem, state: State, pole: NDArray | None = None) 
             wb = _qmul(wa, qb)
             p_c = p_b + _qrot(wb, off)
             va, vc = p_a - p_b, p_c - p_b
-            nrm = np.cross(va, vc)
+            nrm = _cross(va, vc)
             bad = np.linalg.norm(nrm, axis=-1) < 1e-9 * np.linalg.norm(va, axis=-1) * np.maximum(
                 np.linalg.norm(vc, axis=-1), 1e-300
             )
             if np.any(bad):
-                alt = np.cross(va, np.eye(3)[np.argmin(np.abs(va), axis=-1)])
+                alt = _cross(va, np.eye(3)[np.argmin(np.abs(va), axis=-1)])
                 if pole is not None:
                     pl = pole[:, e]
                     has = ~np.isnan(pl).any(-1)
-                    alt2 = np.cross(va, np.where(has[:, None], pl, 0.0) - p_a)
+                    alt2 = _cross(va, np.where(has[:, None], pl, 0.0) - p_a)
                     ok = has & (np.linalg.norm(alt2, axis=-1) > 1e-12)
                     alt = np.where(ok[:, None], alt2, alt)
                 nrm = np.where(bad[:, None], alt, nrm)
@@ -235,7 +242,7 @@ def solve_analytic(problem: Problem, state: State, pole: NDArray | None = None) 
             x = bw - np.sum(bw * wn, -1)[:, None] * wn
             y = np.where(has[:, None], pl, 0.0) - p_a
             y = y - np.sum(y * wn, -1)[:, None] * wn
-            psi = np.arctan2(np.sum(wn * np.cross(x, y), -1), np.sum(x * y, -1))
+            psi = np.arctan2(np.sum(wn * _cross(x, y), -1), np.sum(x * y, -1))
             ok = has & (np.linalg.norm(x, axis=-1) > 1e-12) & (np.linalg.norm(y, axis=-1) > 1e-12)
             psi = np.where(ok, psi, 0.0)
             turn = _qmul(quat_from_axis_angle(wn, psi), turn)

@@ -417,7 +417,8 @@ def solve(
         orientations: optional effector -> ``(4,)`` world quaternion (w, x, y, z) of the
             effector's segment (Jacobian methods and analytic).
         weights: optional effector -> positive weight (Jacobian methods).
-        move_root: let the root's position and orientation change too (otherwise they stay).
+        move_root: let the root's position and orientation change too (otherwise they stay;
+            FABRIK moves the root only when it is the base; ``"analytic"`` never does).
         tolerance: distance (skeleton units) below which an effector counts as reached;
             default ``1e-4`` of the skeleton's height.
         max_iterations: iteration budget (default :data:`DEFAULT_ITERATIONS`); ``1`` runs one

@@ -148,13 +148,19 @@ def check_two_bone(problem: Problem) -> None:
             used[k] = name
 
 
-def solve_analytic(problem: Problem, state: State, pole: NDArray | None = None) -> None:
+def solve_analytic(
+    problem: Problem, state: State, pole: NDArray | None = None
+) -> NDArray[np.float64] | None:
     """Solve every frame of ``state`` in place. ``pole``: optional ``(F, m, 3)`` world pole
-    points (NaN rows: no pole for that effector and frame)."""
+    points (NaN rows: no pole for that effector and frame). Returns the ``(F, m)`` position
+    errors (-1 where free), or None when a later limb hangs below an earlier one (then the
+    caller measures them)."""
     check_two_bone(problem)
     nf = state.q.shape[0]
     wq, wp = node_frames(problem, state)
     changed: set[int] = set()
+    err = np.full(state.active.shape, -1.0)
+    stale = False
     for e in range(problem.num_effectors):
         act = state.active[:, e]
         if not np.any(act):
@@ -169,6 +175,7 @@ def solve_analytic(problem: Problem, state: State, pole: NDArray | None = None) 
         if anc & changed:  # an earlier effector moved a joint above this limb
             wq, wp = node_frames(problem, state)
             changed.clear()
+            stale = True
         changed.update((a, b))
         wpa = wq[:, pa_node] if pa_node >= 0 else np.broadcast_to([1.0, 0, 0, 0], (nf, 4))
         qa, qb = state.q[:, a], state.q[:, b]
@@ -253,6 +260,8 @@ def solve_analytic(problem: Problem, state: State, pole: NDArray | None = None) 
         state.q[:, b] = np.where(sel, qb_new, state.q[:, b])
         state.params[:, a] = np.where(sel, par_a, state.params[:, a])
         state.params[:, b] = np.where(sel, par_b, state.params[:, b])
+        reach = p_a + _qrot(_qmul(wpa, state.q[:, a]), tb + _qrot(state.q[:, b], off))
+        err[:, e] = np.where(act, np.linalg.norm(target - reach, axis=-1), -1.0)
         # 3. the orientation of the end joint
         oa = state.o_active[:, e]
         j = int(problem.o_node[e])
@@ -267,3 +276,4 @@ def solve_analytic(problem: Problem, state: State, pole: NDArray | None = None) 
             par_j, qj = _clamp_joint(problem, j, qj)
             state.q[:, j] = np.where(oa[:, None], qj, state.q[:, j])
             state.params[:, j] = np.where(oa[:, None], par_j, state.params[:, j])
+    return None if stale else err

@@ -240,9 +240,11 @@ def _run(
             _unbend_hinges(problem, state)
         _kernels.apply_params(problem.kind, problem.axes, problem.ndof, state.params, state.q)
     else:
-        if max_iter > 0:
-            solve_analytic(problem, state, pole)
-        err, ori = effector_errors(problem, state)
+        err = solve_analytic(problem, state, pole) if max_iter > 0 else None
+        if err is None or np.any(state.o_active):
+            err, ori = effector_errors(problem, state)
+        else:
+            ori = np.full(err.shape, -1.0)
         return np.full(state.q.shape[0], min(max_iter, 1)), err, ori
     kw = dict(tolerance=tol, max_iterations=max_iter, warm=warm)
     if method == "ccd":

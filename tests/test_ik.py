@@ -424,3 +424,35 @@ def test_solve_motion_bad_targets(human):
         ik.solve_motion(walk, {"left_hand": bad})
     with pytest.raises(ik.IKError, match=r"motion: expected an animkit.Motion"):
         ik.solve_motion(walk.posture(0), {"left_hand": bad})
+
+
+def test_weights_favour_the_heavier_effector(human):
+    """Two effectors pulled apart beyond reach: the heavier one ends closer to its target."""
+    rest = Posture.rest(human)
+    jp, _, _ = fk_scipy(rest)
+    far = {"left_hand": jp[human.index("left_hand")] + [2.0, 0, 0],
+           "right_hand": jp[human.index("right_hand")] + [-2.0, 0, 0]}  # fmt: skip
+    even = ik.solve(rest, far, method="dls", move_root=True)
+    heavy = ik.solve(rest, far, method="dls", move_root=True, weights={"left_hand": 10.0})
+    assert not even.converged and not heavy.converged
+    assert heavy.errors["left_hand"] < even.errors["left_hand"] - 0.1
+    assert heavy.errors["left_hand"] < heavy.errors["right_hand"]
+
+
+def test_fabrik_moves_the_root_with_its_orientation(human):
+    """With move_root, FABRIK places the root point and turns the pelvis from its child
+    points (hips and spine): targets from a posture whose root moved and turned."""
+    rest = Posture.rest(human)
+    rng = np.random.default_rng(12)
+    for _ in range(3):
+        goal = random_posture(human, rng, ("left_thigh", "left_shin", "right_thigh",
+                                           "right_shin", *ARM))  # fmt: skip
+        q = np.array(goal.rotations)
+        q[0] = _rot_q(Rotation.from_rotvec([0.0, 0.6, 0.2]))
+        goal = Posture(human, q, rest.root_position + np.array([0.3, -0.1, 0.4]))
+        targets = {e: point(goal, e) for e in ("left_foot", "right_foot", "left_hand")}
+        r = ik.solve(rest, targets, method="fabrik", move_root=True, tolerance=0.5 * MM)
+        for e, t in targets.items():
+            assert np.linalg.norm(point(r.posture, e) - t) < MM, r.errors
+        assert np.linalg.norm(r.posture.root_position - rest.root_position) > 0.02
+        assert _rot(r.posture.rotations[0]).magnitude() > 0.02  # the pelvis turned

@@ -13,7 +13,9 @@
 3. Analytic legs (both ankles, hip-knee-ankle) over a 10,000-frame motion (the built-in walk
    repeated, feet targets lifted 3 cm) by :func:`animkit.ik.solve_motion`. Limit: 50 ms.
 
-Each row: median and worst time per solve, median iterations, largest error, share converged.
+Each row: median and worst wall time per solve, median iterations, largest error, share
+converged; the analytic row also with the process's CPU time (on a loaded machine the wall time
+includes waiting for the core).
 """
 
 from __future__ import annotations
@@ -197,15 +199,17 @@ def bench_legs() -> None:
     sk = motion.skeleton
     tg = {e: jp[:, sk.index(e)] + [0.0, 0.03, 0.0] for e in ("left_foot", "right_foot")}
     ik.solve_motion(motion[:10], {e: v[:10] for e, v in tg.items()}, method="analytic")
-    ts = []
-    for _ in range(3):
-        t0 = time.perf_counter()
+    ts, cpu = [], []
+    for _ in range(5):
+        t0, c0 = time.perf_counter(), time.process_time()
         out = ik.solve_motion(motion, tg, method="analytic")
         ts.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     got = out.joint_positions()
     err = max(np.abs(got[:, sk.index(e)] - tg[e]).max() for e in tg)
     header("analytic legs, 10,000 frames (2 effectors), whole motion")
     row("analytic solve_motion", np.array(ts), [1], [err], [err < 1e-6], 50.0)
+    row("  same, CPU time of the process", np.array(cpu), [1], [err], [err < 1e-6], 50.0)
 
 
 def main() -> None:

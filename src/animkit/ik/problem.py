@@ -35,8 +35,6 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import AnimkitError
 from ..rotations import (
     euler_equivalent,
-    quat_from_axis_angle,
-    quat_mul,
     quat_normalize,
     quat_to_euler,
 )
@@ -193,15 +191,25 @@ def params_from_quats(
 
 
 def quats_from_params(params: NDArray, kind: int, ndof: int, axes: NDArray) -> NDArray:
-    """Local rotations ``(..., 4)`` from joint parameters ``(..., 3)`` (kinds 1 and 2)."""
+    """Local rotations ``(..., 4)`` from joint parameters ``(..., 3)`` (kinds 1 and 2): the
+    product of rotations by ``params[..., i]`` about ``axes[i]``."""
     params = np.asarray(params, dtype=np.float64)
-    if ndof == 0:
-        q = np.zeros((*params.shape[:-1], 4))
-        q[..., 0] = 1.0
-        return q
-    q = quat_from_axis_angle(axes[0], params[..., 0])
-    for i in range(1, ndof):
-        q = quat_mul(q, quat_from_axis_angle(axes[i], params[..., i]))
+    q = np.zeros((*params.shape[:-1], 4))
+    q[..., 0] = 1.0
+    for i in range(ndof):
+        h = 0.5 * params[..., i]
+        c, s = np.cos(h), np.sin(h)
+        x, y, z = s * axes[i, 0], s * axes[i, 1], s * axes[i, 2]
+        w0, x0, y0, z0 = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+        q = np.stack(
+            (
+                w0 * c - x0 * x - y0 * y - z0 * z,
+                w0 * x + x0 * c + y0 * z - z0 * y,
+                w0 * y - x0 * z + y0 * c + z0 * x,
+                w0 * z + x0 * y - y0 * x + z0 * c,
+            ),
+            axis=-1,
+        )
     return q
 
 

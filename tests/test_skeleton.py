@@ -101,3 +101,29 @@ def test_builtin_humanoid():
     off = sk.offsets
     m = sk.mirror_indices()
     assert np.allclose(off[m] * [-1, 1, 1], off)  # left/right symmetric
+
+
+def test_builtin_limits_follow_the_rotation_order():
+    # regression: the humanoid's ball-joint limits were written about X, Y, Z but the skeleton
+    # reads them in each joint's rotation order (ZXY), so a thigh allowed -120 deg sideways
+    from animkit import rotations as R
+    from animkit.data import humanoid_skeleton
+
+    sk = humanoid_skeleton()
+    thigh = sk.joint("left_thigh")
+    assert thigh.rotation_order == "ZXY"
+    z, x, _ = np.rad2deg(thigh.limits)
+    assert np.allclose(x, (-120, 30))  # flexion forward is a negative turn about X
+    assert np.allclose(z, (-30, 45))  # abduction of the left leg: positive about Z
+    # a 100-degree forward flexion is inside the limits, a 100-degree sideways swing is not
+    q_flex = R.quat_from_axis_angle([1, 0, 0], np.deg2rad(-100))
+    ang = np.rad2deg(R.quat_to_euler(q_flex, "ZXY", near=np.zeros(3)))
+    assert np.all(
+        (ang >= np.rad2deg(thigh.limits[:, 0]) - 1e-9)
+        & (ang <= np.rad2deg(thigh.limits[:, 1]) + 1e-9)
+    )
+    q_side = R.quat_from_axis_angle([0, 0, 1], np.deg2rad(-100))
+    ang = np.rad2deg(R.quat_to_euler(q_side, "ZXY", near=np.zeros(3)))
+    assert not np.all(
+        (ang >= np.rad2deg(thigh.limits[:, 0])) & (ang <= np.rad2deg(thigh.limits[:, 1]))
+    )

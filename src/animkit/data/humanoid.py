@@ -19,8 +19,18 @@ from ..skeleton import Skeleton
 
 __all__ = ["HUMANOID_JOINTS", "humanoid_skeleton"]
 
-# name, parent, offset (m), dof, hinge axis, limits (deg) per rotational DOF
+# name, parent, offset (m), dof, hinge axis, limits (deg): about X, Y, Z for ball joints (stored
+# in the joints' ZXY rotation order by humanoid_skeleton), about the axis for hinges
 _D = np.deg2rad
+_XYZ_TO_ZXY = [2, 0, 1]
+
+
+def _limits(lim) -> np.ndarray | None:
+    if lim is None:
+        return None
+    a = _D(np.array(lim, dtype=float))
+    return a[_XYZ_TO_ZXY] if len(a) == 3 else a
+
 
 HUMANOID_JOINTS: tuple[tuple, ...] = (
     ("pelvis", None, (0.0, 0.95, 0.0), "free", None, None),
@@ -101,7 +111,7 @@ def humanoid_skeleton() -> Skeleton:
         np.array([j[2] for j in HUMANOID_JOINTS]),
         dof=[j[3] for j in HUMANOID_JOINTS],
         axes=[j[4] for j in HUMANOID_JOINTS],
-        limits=[None if j[5] is None else _D(np.array(j[5], dtype=float)) for j in HUMANOID_JOINTS],
+        limits=[_limits(j[5]) for j in HUMANOID_JOINTS],
         rotation_orders=["ZXY"] * len(names),
         end_sites=[(n, index[seg], off) for n, seg, off in _END_SITES],
         name="animkit_humanoid",

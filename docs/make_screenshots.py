@@ -38,33 +38,27 @@ def main() -> int:
     files += [str(p) for p in (cmu, fox) if p.exists()]
     viewer = start(files, port=free_port(), test_mode=True)
     shots = [
-        ("playback", "Motion playback", (3.2, 1.8, 5.0), (0.0, 0.9, 0.0), 1.2),
-        ("forward_kinematics", "Forward kinematics", (2.8, 1.7, 4.0), (0.0, 0.9, 0.0), 0.8),
-        ("skinning", "Skinning", (0.0, 1.4, 5.5), (0.0, 0.95, 0.0), 1.0),
+        ("playback", "Motion playback", 1.2),
+        ("forward_kinematics", "Forward kinematics", 0.8),
+        ("skinning", "Skinning", 1.0),
     ]
     try:
         with sync_playwright() as p:
             browser = launch_chromium(p)
-            page = browser.new_page(viewport={"width": 1280, "height": 760})
+            page = browser.new_page(viewport={"width": 1400, "height": 900})
             page.goto(viewer.url)
             page.wait_for_selector("canvas", timeout=60_000)
             time.sleep(3)
             # hide the "software WebGL" notice: it is about this headless browser, not the app
             page.add_style_tag(content="[class*='mantine-Notification']{display:none !important}")
-            for stem, app, eye, target, t in shots:
+            for stem, app, t in shots:  # the viewer frames the characters itself
                 with viewer.lock:
                     viewer.switch_app(app)
-                    viewer.follow = False
-                    viewer.timeline.playing = False
-                    viewer.timeline.time = t
+                    viewer.seek(t)
                     if app == "Skinning":
                         viewer.app.twist.value = 120
-                    viewer._update_now()
-                time.sleep(2)
-                for client in viewer.server.get_clients().values():
-                    client.camera.position = eye
-                    time.sleep(0.5)
-                    client.camera.look_at = target
+                        viewer.app.twist_deg = 120
+                        viewer.app.update()
                 time.sleep(6)  # software WebGL: let a few frames settle
                 path = OUT / f"viewer_{stem}.png"
                 page.screenshot(path=str(path))

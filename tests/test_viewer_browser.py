@@ -70,40 +70,121 @@ def wait_for(cond, timeout=30.0, interval=0.25):
     return False
 
 
-def character_pixels(page) -> int:
-    """Canvas pixels of the character's orange-brown (any shading)."""
+CHARACTER_RGB = {  # the character's colours in the canvas (any shading)
+    "body": lambda r, g, b: (r > 70) & (r - b > 45) & (r > g + 15) & (g > b),
+    "bones": lambda r, g, b: (b > 120) & (b - r > 80) & (b - g > 40),
+    "joints": lambda r, g, b: (r > 150) & (g > 120) & (b < 110) & (r - b > 90),
+}
+HIDE_NOTICE = "[class*='mantine-Notification']{display:none !important}"
+
+
+def canvas_image(page):
+    """The canvas as an RGB array and the part of it no GUI panel covers, (x0, y0, x1, y1)
+    in canvas pixels (from the page's own layout)."""
     from io import BytesIO
 
     from PIL import Image
 
-    png = page.locator("canvas[data-engine]").first.screenshot()
+    canvas = page.locator("canvas[data-engine]").first
+    png = canvas.screenshot()
     img = np.asarray(Image.open(BytesIO(png)).convert("RGB")).astype(int)
+    box = page.evaluate(
+        """() => {
+        const c = document.querySelector('canvas[data-engine]').getBoundingClientRect();
+        let x0 = 0, x1 = c.width;
+        for (const el of document.querySelectorAll('[class*="Panel"], [class*="panel"]')) {
+            const r = el.getBoundingClientRect();
+            if (r.width < 50 || r.height < 200 || getComputedStyle(el).display === 'none') continue;
+            const top = Math.max(r.top, c.top), bot = Math.min(r.bottom, c.bottom);
+            if (bot - top < 0.5 * c.height) continue;  // a tall panel covering the canvas
+            const l = r.left - c.left, rr = r.right - c.left;
+            if (rr <= x0 || l >= x1) continue;
+            if (l > c.width / 2) x1 = Math.min(x1, l); else x0 = Math.max(x0, rr);
+        }
+        return [x0, 0, x1, c.height, c.width];
+    }"""
+    )
+    sx = img.shape[1] / box[4]
+    x0, y0, x1, y1 = (round(v * sx) for v in box[:4])
+    return img, (x0, y0, x1, y1)
+
+
+def character_mask(img, parts=("body", "bones", "joints")):
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
-    return int(((r > 70) & (r - b > 45) & (r > g + 15) & (g > b)).sum())
+    mask = np.zeros(img.shape[:2], bool)
+    for p in parts:
+        mask |= CHARACTER_RGB[p](r, g, b)
+    return mask
 
 
-def show_character(viewer):
-    for client in viewer.server.get_clients().values():
-        client.camera.position = (2.4, 1.5, 3.8)
-        time.sleep(0.3)
-        client.camera.look_at = (0.0, 0.9, 0.0)
+def character_pixels(page) -> int:
+    """Canvas pixels of the character's orange-brown (any shading)."""
+    img, _ = canvas_image(page)
+    return int(character_mask(img, ("body",)).sum())
 
 
-def test_canvas_shows_the_character(browser, viewer, tmp_path):
+def framing_problem(page) -> str | None:
+    """None when the character lies inside the uncovered canvas (not touching its edges) and
+    spans at least a quarter of its height; else what is wrong."""
+    img, (x0, y0, x1, y1) = canvas_image(page)
+    mask = character_mask(img)
+    ys, xs = np.nonzero(mask)
+    if len(xs) < 200:
+        return f"only {len(xs)} character pixels"
+    # a few stray pixels (anti-aliasing, UI chrome) do not count: use the 0.2% tails
+    lx, hx = np.percentile(xs, [0.2, 99.8])
+    ly, hy = np.percentile(ys, [0.2, 99.8])
+    edge = 2
+    if lx < x0 + edge or hx > x1 - 1 - edge or ly < y0 + edge or hy > y1 - 1 - edge:
+        return f"character box x {lx:.0f}..{hx:.0f} y {ly:.0f}..{hy:.0f} leaves {x0}..{x1} x {y0}..{y1}"
+    if hy - ly < 0.25 * (y1 - y0):
+        return f"character spans {hy - ly:.0f} px of a {y1 - y0} px tall canvas"
+    return None
+
+
+def pick_app(page, viewer, name):
+    page.get_by_role("combobox", name="App", exact=True).click()  # viser's (Mantine) select
+    page.get_by_role("option", name=name, exact=True).click()
+    assert wait_for(lambda: viewer.app.name == name), name
+
+
+@pytest.mark.parametrize("size", [(1400, 900), (1280, 720)])
+def test_character_framed_in_every_app(browser, viewer, size, tmp_path):
+    """In every app, at five moments over 10 s of playback (from the first frame after the
+    switch), the character lies inside the canvas part no panel covers and spans at least a
+    quarter of its height; the camera is never set by the test."""
+    page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+    page.goto(viewer.url)
+    page.wait_for_selector("canvas[data-engine]", timeout=60_000)
+    page.add_style_tag(content=HIDE_NOTICE)  # the headless browser's software-WebGL notice
+    page.wait_for_function("document.body.innerText.includes('t = ')", timeout=60_000)
+    viewer.later(viewer.set_playing, True, delay=0.0)
+    problems = []
+    for name in [a.name for a in viewer.app_types]:
+        if viewer.app.name != name:
+            pick_app(page, viewer, name)
+        time.sleep(1.0)  # the switch, then a frame or two of software WebGL
+        start = time.time()
+        for k in range(5):
+            while time.time() < start + k * 2.4:
+                time.sleep(0.05)
+            problem = framing_problem(page)
+            if problem:
+                shot = tmp_path / f"{name}_{k}.png"
+                page.screenshot(path=str(shot))
+                problems.append(f"{name} at {size} t+{time.time() - start:.1f}s: {problem}")
+    page.close()
+    assert not problems, "\n".join(problems)
+
+
+def test_screenshot_shows_the_character(browser, viewer, tmp_path):
     page = open_page(browser, viewer)
-    viewer.follow = False
-    viewer.timeline.playing = False
-    viewer.timeline.time = 0.0
-    viewer._update_now()
-    show_character(viewer)
     assert wait_for(lambda: character_pixels(page) > 2000, timeout=40), (
         "no character pixels in the canvas"
     )
     shot = tmp_path / "viewer.png"
     page.screenshot(path=str(shot))
     assert shot.stat().st_size > 10_000
-    viewer.timeline.playing = True
-    viewer.follow = True
     page.close()
 
 
@@ -133,9 +214,7 @@ def test_switching_apps(browser, viewer):
         ("Skinning", "dual-quaternion"),
         ("Motion playback", "side by side"),
     ):
-        page.get_by_role("combobox", name="App", exact=True).click()  # viser's (Mantine) select
-        page.get_by_role("option", name=name, exact=True).click()
-        assert wait_for(lambda name=name: viewer.app.name == name), name
+        pick_app(page, viewer, name)
         assert wait_for(lambda words=words: words in page.inner_text("body")), words
     page.close()
 

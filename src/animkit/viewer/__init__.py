@@ -21,11 +21,21 @@ BUILTIN_FILES = [
 ]
 
 
-def start(files=(), *, folder=None, host="127.0.0.1", port=8080, test_mode=False):
+def start(
+    files=(),
+    *,
+    folder=None,
+    host="127.0.0.1",
+    port=8080,
+    test_mode=False,
+    threaded=True,
+):
     """Start a viewer and return it (call ``stop()`` when done).
 
     ``files`` are loaded into the scene and listed in the page; with none (and no ``folder``)
-    the built-in character's walk is shown and the other built-in motions are listed.
+    the built-in character's walk is shown and the other built-in motions are listed. A file
+    that cannot be read is reported in the page and on stderr. ``threaded=False`` runs no loop
+    thread: the caller drives :meth:`~animkit.viewer.framework.Viewer.tick` (tests).
     """
     from .framework import Viewer
     from .library import Library
@@ -35,7 +45,9 @@ def start(files=(), *, folder=None, host="127.0.0.1", port=8080, test_mode=False
         names, initial = BUILTIN_FILES, ["builtin:walk"]
     else:
         initial = names
-    viewer = Viewer(Library(names, folder), host=host, port=port, test_mode=test_mode)
+    viewer = Viewer(
+        Library(names, folder), host=host, port=port, test_mode=test_mode, threaded=threaded
+    )
     for key in initial:
         viewer.open_file(key if key.startswith("builtin:") else os.path.basename(key))
     return viewer

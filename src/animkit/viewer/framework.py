@@ -1,85 +1,200 @@
-"""The sample-program framework: apps, a shared timeline, camera, floor and character drawing.
+"""The sample-program framework: apps, playback, camera framing, input and the timeline strip.
 
-The viewer runs one viser server. Its state (the loaded entries, the current app, the
-timeline) is shared by every browser tab. A background loop advances the time (steps capped so
-a slow frame does not jump), lets the current app update the scene, and refreshes the readout.
+The viewer runs one viser server whose state (the loaded entries, the current app, the play
+state) is shared by every browser tab. A loop thread calls :meth:`Viewer.tick` about 30 times a
+second: it runs the GUI callbacks queued with :meth:`Viewer.later`, steps the current app by the
+elapsed time, keeps the camera on the characters and refreshes the readout and timeline strip.
 
-Adding an app is one module in :mod:`animkit.viewer.apps` that defines a subclass of
-:class:`App` and names it ``APP``.
+Writing an app
+--------------
+An app is a subclass of :class:`App` in a module of :mod:`animkit.viewer.apps` that names it
+``APP`` (and sets ``ORDER`` for its place in the switcher). It uses only this public API:
+
+* Lifecycle (the course's *Start*): :meth:`App.start` builds the app's controls and scene nodes
+  (pass every handle to :meth:`App.own`, or use :meth:`App.add_player`, and they are removed
+  by :meth:`App.stop`). The app owns its state: keep it in attributes of the app.
+* Time (*Animation(dt)*): :meth:`App.step` advances by ``dt`` seconds of playback time (already
+  multiplied by the speed; only called while playing); :meth:`App.seek` jumps to a time (the
+  slider, the step buttons). Playback goes through :class:`animkit.action.Action`: the clip
+  owns the loop rule, and with root motion a looping walk carries on forward.
+  :meth:`App.add_player` makes a :class:`Player` (a drawn character driven by an Action), and
+  the default ``step``/``seek``/``clock``/``tracks``/``framing_points`` use the app's players;
+  override :meth:`App.update` to draw more after the players are posed.
+* Input: :attr:`App.keys` (``{"J": "what it does"}``) become hotkeys routed to
+  :meth:`App.on_key` (*Keyboard*); clicks in the scene reach :meth:`App.on_click` (*MouseClick*)
+  with a :class:`Click` that carries the ray and the picked joint (ray against the drawn joint
+  spheres, :func:`pick_joint`); :meth:`Viewer.add_gizmo` shows a transform gizmo whose drags call
+  back with the new pose (*MouseDrag*).
+* Scene changes are incremental: :meth:`App.entries_changed` gets the added and removed entries
+  (the default restarts the app, keeping its time), :meth:`App.display_changed` the display
+  toggles. Only :meth:`Viewer.switch_app` starts and stops apps.
+* Timeline: :meth:`App.tracks` returns :class:`Track` rows (a clip's span, key times, blend
+  windows, its current time) drawn as an SVG strip in the page.
+* Camera: :meth:`App.framing_points` returns the points to keep in view (display units); the
+  viewer frames them with :func:`animkit.framing.frame_points` in every tab, from the tab's own
+  canvas size, at start, after app switches and file changes, and while following.
+
+GUI calls that rebuild controls go through :meth:`Viewer.later` (the loop thread), so they never
+interleave with a frame update. An exception in an app is printed, recorded in
+:attr:`Viewer.errors` and shown in the page; the server keeps serving.
 """
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 import traceback
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..action import Action
+from ..body import bone_links
 from ..kinematics import SegmentFrames, end_site_positions, forward_kinematics
 from ..motion import Posture
 from ..skinning import bone_matrices, linear_blend_skinning
-from .library import Entry, Library
+from .library import Entry, Library, group_warnings
 
-__all__ = ["BODY_RGB", "App", "CharacterView", "Timeline", "Viewer"]
+__all__ = [
+    "BODY_RGB",
+    "App",
+    "CharacterView",
+    "Click",
+    "Gizmo",
+    "PANEL_WIDTH",
+    "Player",
+    "Track",
+    "Viewer",
+    "pick_joint",
+    "timeline_svg",
+]
 
 BODY_RGB = (226, 132, 86)  # the character's colour (tests look for it in the canvas)
 BONE_RGB = (40, 105, 200)
 JOINT_RGB = (240, 210, 60)
 SPEEDS = ("1.0", "0.1", "free")
+JOINT_SIZE = 0.035  # joint sphere diameter, display metres
+PANEL_WIDTH = 320  # px: the GUI panel, docked at the right edge (the canvas is inset by it)
+VIEW_DIRECTION = np.array([2.6, 0.7, 4.2]) / np.linalg.norm([2.6, 0.7, 4.2])  # target -> eye
+UP = np.array([0.0, 1.0, 0.0])
+FOV_Y = np.deg2rad(50.0)
+
+
+# ---------------------------------------------------------------------- timeline strip
 
 
 @dataclass
-class Timeline:
-    """Time in seconds, play state, speed and loop mode, shared by all apps."""
+class Track:
+    """One row of the timeline strip.
 
-    time: float = 0.0
-    playing: bool = True
-    speed: float = 1.0
-    loop: bool = True
-    duration: float = 0.0
-    frame_time: float = 1 / 30
+    Attributes:
+        name: row label.
+        duration: the clip's length, seconds (its loop period).
+        time: the row's current time, seconds in ``[0, duration]`` (drawn as a red line), or
+            None.
+        keys: key times, seconds (ticks).
+        spans: ``(start, end)`` windows, seconds (e.g. blend windows), drawn as bands.
+    """
 
-    def advance(self, dt: float) -> None:
-        if not self.playing:
-            return
-        self.time += min(dt, 1 / 15) * self.speed  # a slow frame does not jump
-        self.wrap()
+    name: str
+    duration: float
+    time: float | None = None
+    keys: Sequence[float] = ()
+    spans: Sequence[tuple[float, float]] = ()
 
-    def wrap(self) -> None:
-        if self.duration <= 0:
-            self.time = 0.0
-        elif self.loop:
-            self.time = self.time % (self.duration + self.frame_time)
-        elif self.time > self.duration:
-            self.time = self.duration
-            self.playing = False
-        self.time = max(self.time, 0.0)
 
-    def step(self, frames: int) -> None:
-        self.time += frames * self.frame_time
-        if self.loop and self.duration > 0:
-            self.time %= self.duration + self.frame_time
-        self.time = min(max(self.time, 0.0), max(self.duration, 0.0))
+def timeline_svg(tracks: Sequence[Track], width: int = 280, row: int = 18) -> str:
+    """The tracks as an inline SVG (one row each, a shared time axis of the longest track)."""
+    from html import escape
 
-    @property
-    def frame(self) -> int:
-        return round(self.time / self.frame_time)
+    if not tracks:
+        return "<div style='font-size:0.8em;color:#888'>no tracks</div>"
+    span = max(max(t.duration for t in tracks), 1e-6)
+    label_w = 70
+    w = width - label_w - 4
+    h = row * len(tracks) + 14
+    out = [
+        f"<svg xmlns='http://www.w3.org/2000/svg' width='{width}' height='{h}' "
+        f"class='animkit-timeline' style='font:10px sans-serif'>"
+    ]
+    for i, tr in enumerate(tracks):
+        y = i * row + 2
+        x1 = label_w + w * tr.duration / span
+        out.append(f"<text x='0' y='{y + row * 0.65:.1f}' fill='#444'>{escape(tr.name[:12])}</text>")
+        out.append(
+            f"<rect x='{label_w}' y='{y}' width='{max(x1 - label_w, 1):.1f}' "
+            f"height='{row - 4}' fill='#dfe6ee' rx='2'/>"
+        )
+        for a, b in tr.spans:
+            xa, xb = label_w + w * a / span, label_w + w * b / span
+            out.append(
+                f"<rect class='span' x='{xa:.1f}' y='{y}' width='{max(xb - xa, 1):.1f}' "
+                f"height='{row - 4}' fill='#f2b134' opacity='0.6'/>"
+            )
+        for k in tr.keys:
+            xk = label_w + w * k / span
+            out.append(
+                f"<line class='key' x1='{xk:.1f}' x2='{xk:.1f}' y1='{y + 2}' y2='{y + row - 6}' "
+                "stroke='#2a62c9' stroke-width='1'/>"
+            )
+        if tr.time is not None:
+            xt = label_w + w * min(max(tr.time, 0.0), tr.duration) / span
+            out.append(
+                f"<line class='now' x1='{xt:.1f}' x2='{xt:.1f}' y1='{y - 1}' y2='{y + row - 3}' "
+                "stroke='#d62828' stroke-width='2'/>"
+            )
+    out.append(
+        f"<text x='{label_w}' y='{h - 2}' fill='#888'>0</text>"
+        f"<text x='{width - 4}' y='{h - 2}' fill='#888' text-anchor='end'>{span:.2f} s</text>"
+    )
+    out.append("</svg>")
+    return "".join(out)
 
-    @property
-    def frame_count(self) -> int:
-        return round(self.duration / self.frame_time) + 1
+
+# ---------------------------------------------------------------------- drawing
+
+
+def _envelope(entry: Entry, samples: int = 48) -> NDArray:
+    """(2, 3) box (file units) of every joint, end site and skinned vertex over the clip,
+    relative to the root's horizontal position in the same frame (the character's own extent,
+    whatever its units)."""
+    m = entry.motion
+    idx = np.unique(np.linspace(0, m.num_frames - 1, min(samples, m.num_frames)).round())
+    pts = []
+    for f in idx.astype(int):
+        p = m.posture(f)
+        frames = forward_kinematics(p)
+        here = np.concatenate([frames.positions, end_site_positions(p.skeleton, frames)])
+        rel = here - p.root_position * [1.0, 0.0, 1.0]
+        pts.append(rel)
+        if entry.character is not None and entry.character.meshes and len(pts) % 6 == 1:
+            world = np.concatenate([frames.rotations, frames.positions[..., None]], axis=-1)
+            for sm in entry.character.meshes:
+                if sm.num_influences == 0:
+                    continue
+                v = linear_blend_skinning(
+                    bone_matrices(world, sm)[None],
+                    sm.bone_indices,
+                    sm.bone_weights,
+                    sm.mesh.vertices,
+                )[0]
+                pts.append(v[:: max(1, len(v) // 2000)] - p.root_position * [1.0, 0.0, 1.0])
+    allp = np.concatenate(pts)
+    allp = allp[np.all(np.isfinite(allp), axis=1)]
+    return np.stack([allp.min(axis=0), allp.max(axis=0)])
 
 
 class CharacterView:
-    """Draws one entry: the skeleton (bones as lines, joints as points) and its skinned meshes,
-    scaled for display and moved by ``offset``.
+    """Draws one entry: its real bones as lines (``animkit.body.bone_links``), joints as
+    spheres and its skinned meshes, scaled for display (``entry.display_scale``) and moved by
+    ``offset`` (display metres).
 
-    Meshes are skinned here (linear blend skinning, :mod:`animkit.skinning`) and sent as one
-    vertex array per mesh and frame. Driving viser's GPU skinning instead costs one message per
-    bone rotation and position, about 35 us each on the server: 5 ms a frame for 75 bones.
+    Meshes are skinned here (linear blend skinning) and sent as one vertex array per mesh and
+    frame. After :meth:`update`, :attr:`positions` holds the joint positions (display units).
     """
 
     def __init__(
@@ -87,69 +202,90 @@ class CharacterView:
         viewer: Viewer,
         root: str,
         entry: Entry,
-        offset=(0.0, 0.0, 0.0),
-        colour=BODY_RGB,
+        offset: Sequence[float] = (0.0, 0.0, 0.0),
+        colour: tuple[int, int, int] = BODY_RGB,
         skeleton: bool = True,
         mesh: bool = True,
         opacity: float | None = None,
         recentre: bool = True,
-    ):
+    ) -> None:
         self.viewer = viewer
         self.root = root
         self.entry = entry
+        self.colour = colour
+        self.opacity = opacity
         self.scale = entry.display_scale
-        self.offset = np.asarray(offset, dtype=float)
-        if recentre:  # start at the slot: cancel where the file places the root horizontally
-            start = entry.motion.root_positions[0] * self.scale
-            self.offset = self.offset - np.array([start[0], 0.0, start[2]])
-        scene = viewer.server.scene
+        self.slot = np.asarray(offset, dtype=float)
+        self.recentre = recentre
+        self.offset = self._offset_for(entry.motion)
         sk = entry.skeleton
-        self.child_idx = np.nonzero(sk.parents >= 0)[0]
-        self.parent_idx = sk.parents[self.child_idx]
+        self.links = bone_links(entry.motion)
+        self.positions = np.zeros((len(sk), 3))
+        self.frames: SegmentFrames | None = None
         self.bones_h = self.joints_h = None
         self.meshes: list = []
-        n_lines = len(self.child_idx) + sk.num_end_sites
-        if skeleton:
-            self.bones_h = scene.add_line_segments(
-                f"{root}/bones", np.zeros((max(n_lines, 1), 2, 3)), BONE_RGB, thickness=0.012
-            )
-            self.joints_h = scene.add_point_cloud(
-                f"{root}/joints",
-                np.zeros((len(sk), 3)),
-                JOINT_RGB,
-                point_size=0.035,
-                point_shape="circle",
-            )
-        char = entry.character
-        if mesh and char is not None:
-            for k, sm in enumerate(char.meshes):
-                h = viewer.mesh_node(entry, k, colour)
-                h.opacity = opacity
-                h.visible = True
-                self.meshes.append((h, sm))
+        self._envelope: NDArray | None = None
+        self._skeleton_shown = False
+        self._mesh_shown = False
+        self.set_visible(skeleton, mesh)
+
+    def _offset_for(self, motion) -> NDArray:
+        if not self.recentre:
+            return self.slot.copy()
+        start = motion.root_positions[0] * self.scale  # cancel where the file places the root
+        return self.slot - np.array([start[0], 0.0, start[2]])
+
+    def set_slot(self, offset: Sequence[float]) -> None:
+        """Move the drawing to another slot (display metres)."""
+        self.slot = np.asarray(offset, dtype=float)
+        self.offset = self._offset_for(self.entry.motion)
 
     def set_visible(self, skeleton: bool, mesh: bool) -> None:
+        """Show or hide the skeleton and the meshes (made on first use)."""
+        scene = self.viewer.scene
+        sk = self.entry.skeleton
+        if skeleton and self.bones_h is None:
+            n = len(self.links) + sk.num_end_sites
+            self.bones_h = scene.add_line_segments(
+                f"{self.root}/bones", np.zeros((max(n, 1), 2, 3)), BONE_RGB, thickness=0.012
+            )
+            self.joints_h = scene.add_point_cloud(
+                f"{self.root}/joints",
+                np.zeros((len(sk), 3)),
+                JOINT_RGB,
+                point_size=JOINT_SIZE,
+                point_shape="circle",
+            )
         for h in (self.bones_h, self.joints_h):
             if h is not None:
                 h.visible = skeleton
+        char = self.entry.character
+        if mesh and not self.meshes and char is not None:
+            for k, sm in enumerate(char.meshes):
+                h = self.viewer.mesh_node(self.entry, k, self.colour)
+                h.opacity = self.opacity
+                self.meshes.append((h, sm))
         for h, _ in self.meshes:
             h.visible = mesh
+        self._skeleton_shown, self._mesh_shown = skeleton, mesh and bool(self.meshes)
 
     def update(self, posture: Posture) -> SegmentFrames:
         """Pose the drawing; returns the segment frames (file units)."""
         frames = forward_kinematics(posture)
+        self.frames = frames
         s, o = self.scale, self.offset
         pos = frames.positions * s + o
-        if self.bones_h is not None:
+        self.positions = pos
+        if self.bones_h is not None and self._skeleton_shown:
             sk = posture.skeleton
-            segs = np.stack([pos[self.parent_idx], pos[self.child_idx]], axis=1)
+            segs = np.stack([pos[self.links[:, 0]], pos[self.links[:, 1]]], axis=1)
             if sk.num_end_sites:
                 es = end_site_positions(sk, frames) * s + o
                 segs = np.concatenate([segs, np.stack([pos[sk.end_site_parents], es], axis=1)])
             if len(segs):
                 self.bones_h.points = segs.astype(np.float32)
             self.joints_h.points = pos.astype(np.float32)
-        if self.meshes:
+        if self.meshes and self._mesh_shown:
             world = np.concatenate([frames.rotations, frames.positions[..., None]], axis=-1)
             for h, sm in self.meshes:
                 bones = bone_matrices(world, sm)[None]
@@ -157,70 +293,325 @@ class CharacterView:
                 h.vertices = (v[0] * s + o).astype(np.float32)
         return frames
 
+    def envelope(self) -> NDArray:
+        """(8, 3) corners of the character's box around where it is now (display units)."""
+        if self._envelope is None:
+            self._envelope = _envelope(self.entry)
+        lo, hi = self._envelope * self.scale
+        here = (self.positions[0] if self.frames is not None else self.offset) * [1.0, 0.0, 1.0]
+        base = here + self.offset * [0.0, 1.0, 0.0]
+        corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
+        return base + lo + corners * (hi - lo)
+
     def remove(self) -> None:
+        """Remove the skeleton nodes; the pooled mesh nodes are hidden (see
+        :meth:`Viewer.mesh_node`)."""
         for h in (self.bones_h, self.joints_h):
             if h is not None:
                 h.remove()
+        self.bones_h = self.joints_h = None
         for h, _ in self.meshes:
-            h.visible = False  # pooled and reused (see Viewer.mesh_node)
+            h.visible = False
         self.meshes = []
 
 
-class App:
-    """A sample app: its name, help text, controls and per-frame update.
+class Player:
+    """A drawn character (:class:`CharacterView`) driven by an :class:`animkit.action.Action`.
 
-    Subclasses set ``name`` and ``help`` and override :meth:`activate` (build controls and
-    scene nodes), :meth:`update` (pose things at time ``t``) and :meth:`deactivate`.
+    Attributes:
+        view: the drawing.
+        action: the playback state (time, loop, root motion).
+        posture: the last posture shown.
+        edit: optional ``edit(posture) -> posture`` applied before drawing (pose edits on top
+            of the clip).
+    """
+
+    def __init__(self, view: CharacterView, *, loop: bool = True, root_motion: bool = True):
+        self.view = view
+        self.root_motion = root_motion
+        self.edit: Callable[[Posture], Posture] | None = None
+        self.action = Action(view.entry.motion, loop=loop, root_motion=root_motion)
+        self._show(self.action.posture())
+
+    def _show(self, posture: Posture) -> Posture:
+        if self.edit is not None:
+            posture = self.edit(posture)
+        self.posture = posture
+        self.view.update(posture)
+        return posture
+
+    @property
+    def entry(self) -> Entry:
+        return self.view.entry
+
+    def step(self, dt: float) -> Posture:
+        """Advance ``dt`` seconds and draw."""
+        return self._show(self.action.step(dt))
+
+    def seek(self, t: float) -> Posture:
+        """Go to ``t`` seconds and draw."""
+        return self._show(self.action.seek(t))
+
+    def set_loop(self, loop: bool) -> None:
+        if self.action.loop != loop:
+            t = self.action.time
+            self.action = Action(self.action.clip, loop=loop, root_motion=self.root_motion)
+            self.seek(t)
+
+    def set_clip(self, clip) -> None:
+        """Play another clip from its start (e.g. another animation of the same file)."""
+        self.action = Action(clip, loop=self.action.loop, root_motion=self.root_motion)
+        self.view.offset = self.view._offset_for(clip)
+        self.seek(0.0)
+
+    def local_time(self) -> float:
+        """The time within the clip, seconds in ``[0, duration]``."""
+        d = self.action.clip.duration
+        t = self.action.time
+        return float(t % d) if self.action.loop and d > 0 and t > d else float(min(t, d))
+
+    def remove(self) -> None:
+        self.view.remove()
+
+
+# ---------------------------------------------------------------------- input
+
+
+@dataclass
+class Click:
+    """A click in the scene: the ray (display units) and the joint it picked, if any.
+
+    Attributes:
+        origin: ``(3,)`` ray origin; direction: ``(3,)`` unit ray direction.
+        screen: ``(x, y)`` in ``[0, 1]`` from the canvas' top-left corner.
+        view: the CharacterView whose joint was hit, or None; joint: its joint index, or None.
+        client: the viser client that clicked.
+    """
+
+    origin: NDArray
+    direction: NDArray
+    screen: tuple[float, float] = (0.0, 0.0)
+    view: CharacterView | None = None
+    joint: int | None = None
+    client: Any = None
+
+
+def pick_joint(
+    views: Sequence[CharacterView],
+    origin: Sequence[float],
+    direction: Sequence[float],
+    radius: float = JOINT_SIZE,
+) -> tuple[CharacterView | None, int | None]:
+    """The joint sphere (display units, ``radius`` metres) first hit by a ray, as
+    (view, joint index), or (None, None)."""
+    o = np.asarray(origin, dtype=float)
+    d = np.asarray(direction, dtype=float)
+    d = d / np.linalg.norm(d)
+    best = (np.inf, None, None)
+    for v in views:
+        c = v.positions - o
+        along = c @ d
+        miss2 = np.einsum("ij,ij->i", c, c) - along**2
+        hit = (miss2 <= radius**2) & (along > 0)
+        if np.any(hit):
+            depth = along - np.sqrt(np.maximum(radius**2 - miss2, 0.0))
+            k = int(np.argmin(np.where(hit, depth, np.inf)))
+            if depth[k] < best[0]:
+                best = (float(depth[k]), v, k)
+    return best[1], best[2]
+
+
+class Gizmo:
+    """A transform gizmo (viser transform controls) that calls ``on_change(position, wxyz,
+    phase)`` on the viewer's loop thread; ``phase`` is "start", "update" or "end"."""
+
+    def __init__(self, viewer: Viewer, handle, on_change: Callable[..., None]) -> None:
+        self.viewer = viewer
+        self.handle = handle
+        self.on_change = on_change
+
+        def moved(event) -> None:
+            pos = np.array(handle.position, dtype=float)
+            wxyz = np.array(handle.wxyz, dtype=float)
+            phase = getattr(event, "phase", "update")
+            viewer.later(on_change, pos, wxyz, phase, delay=0.0)
+
+        handle.on_update(moved)
+
+    @property
+    def position(self) -> NDArray:
+        return np.array(self.handle.position, dtype=float)
+
+    @property
+    def wxyz(self) -> NDArray:
+        return np.array(self.handle.wxyz, dtype=float)
+
+    def set_pose(self, position: Sequence[float], wxyz: Sequence[float] | None = None) -> None:
+        """Move the gizmo (no callback)."""
+        self.handle.position = tuple(np.asarray(position, dtype=float))
+        if wxyz is not None:
+            self.handle.wxyz = tuple(np.asarray(wxyz, dtype=float))
+
+    def remove(self) -> None:
+        self.handle.remove()
+
+
+# ---------------------------------------------------------------------- apps
+
+
+class App:
+    """A sample app (see the module docstring for the API).
+
+    Attributes:
+        name: switcher label; help: markdown shown under it; keys: hotkeys of the app.
+        viewer: the :class:`Viewer`; players: the app's :class:`Player` objects.
     """
 
     name = "app"
     help = ""
+    keys: dict[str, str] = {}
 
     def __init__(self, viewer: Viewer) -> None:
         self.viewer = viewer
-        self.server = viewer.server
-        self.handles: list = []  # GUI handles and scene nodes removed on deactivate
+        self.players: list[Player] = []
+        self._owned: list = []
 
-    def activate(self) -> None:
-        pass
+    # lifecycle
+    def own(self, handle):
+        """Remove ``handle`` (GUI control, scene node, Player, Gizmo) when the app stops."""
+        self._owned.append(handle)
+        return handle
 
-    def deactivate(self) -> None:
+    def start(self) -> None:
+        """Build controls and scene nodes."""
+
+    def stop(self) -> None:
+        """Remove everything the app owns."""
         import warnings
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # viser warns about nodes already removed
-            for h in self.handles:
-                try:
-                    h.remove()
-                except Exception:  # already gone
-                    pass
-        self.handles = []
+            for h in reversed(self._owned):
+                h.remove()
+        self._owned = []
+        self.players = []
 
-    def update(self, t: float) -> None:
-        pass
+    def add_player(self, entry: Entry, root: str, **view_options) -> Player:
+        """A character drawn under scene path ``root`` and played by an Action (owned by the
+        app). ``view_options`` go to :class:`CharacterView`; ``root_motion`` to the Action."""
+        root_motion = view_options.pop("root_motion", True)
+        view = CharacterView(self.viewer, root, entry, **view_options)
+        player = Player(view, loop=self.viewer.loop, root_motion=root_motion)
+        self.players.append(player)
+        self.own(player)
+        return player
 
-    def duration(self) -> tuple[float, float]:
-        """(duration in seconds, frame time) of what the app plays."""
-        entries = self.viewer.shown_entries()
-        if not entries:
-            return 0.0, 1 / 30
-        return max(e.motion.duration for e in entries), min(e.motion.frame_time for e in entries)
+    def remove_player(self, player: Player) -> None:
+        player.remove()
+        self.players.remove(player)
+        self._owned.remove(player)
 
-    def entries_changed(self) -> None:
-        """Called when files are loaded or removed."""
-        self.deactivate()
-        self.activate()
+    # time
+    def step(self, dt: float) -> None:
+        """Advance ``dt`` seconds of playback time (the course's Animation(dt))."""
+        for p in self.players:
+            p.step(dt)
+        self.update()
+
+    def seek(self, t: float) -> None:
+        """Jump to time ``t`` seconds."""
+        for p in self.players:
+            p.seek(t)
+        self.update()
+
+    def update(self) -> None:
+        """Draw what depends on the players' postures (called after step and seek)."""
+
+    def clock(self) -> tuple[float, float, float]:
+        """(time in the clip, duration, frame time) in seconds, for the readout."""
+        if not self.players:
+            return 0.0, 0.0, 1 / 30
+        p = max(self.players, key=lambda p: p.action.clip.duration)
+        ft = getattr(p.action.clip, "frame_time", None) or 1 / 30
+        return p.local_time(), float(p.action.clip.duration), float(ft)
+
+    def time(self) -> float:
+        """The current time, seconds (what :meth:`seek` takes)."""
+        return float(self.players[0].action.time) if self.players else 0.0
+
+    def finished(self) -> bool:
+        """True when nothing loops and every clip has reached its end."""
+        return bool(self.players) and all(
+            not p.action.loop and p.action.time >= p.action.clip.duration for p in self.players
+        )
+
+    def loop_changed(self, loop: bool) -> None:
+        for p in self.players:
+            p.set_loop(loop)
+
+    # input
+    def on_key(self, key: str) -> None:
+        """A key of :attr:`keys` was pressed."""
+
+    def on_click(self, click: Click) -> None:
+        """The scene was clicked (``click.joint`` is the picked joint, if any)."""
+
+    # scene changes
+    def entries_changed(self, added: Sequence[Entry], removed: Sequence[Entry]) -> None:
+        """Files were loaded or removed. The default restarts the app at the same time."""
+        t = self.time()
+        self.stop()
+        self.start()
+        self.seek(t)
+
+    def display_changed(self) -> None:
+        """The skeleton / mesh toggles changed."""
+        for p in self.players:
+            p.view.set_visible(self.viewer.show_skeleton, self.viewer.show_mesh)
+            p.view.update(p.posture)
 
     def reset(self) -> None:
-        self.entries_changed()
+        """Back to the start (key R)."""
+        self.seek(0.0)
 
-    def focus(self) -> NDArray | None:
-        """World point (display units) the camera follows, or None."""
-        return None
+    # output
+    def tracks(self) -> list[Track]:
+        """Rows of the timeline strip."""
+        out = []
+        for p in self.players:
+            clip = p.action.clip
+            src = getattr(p.entry, "keys", None)
+            out.append(
+                Track(
+                    p.entry.name,
+                    float(clip.duration),
+                    p.local_time(),
+                    keys=() if src is None else src,
+                )
+            )
+        return out
+
+    def framing_points(self) -> NDArray | None:
+        """Points (display units) the camera keeps in view, or None."""
+        if not self.players:
+            return None
+        return np.concatenate([p.view.envelope() for p in self.players])
+
+    def pickable(self) -> list[CharacterView]:
+        """The drawings whose joints can be clicked."""
+        return [p.view for p in self.players]
+
+
+# ---------------------------------------------------------------------- the viewer
 
 
 class Viewer:
-    """The viewer: server, GUI, timeline loop and app switching."""
+    """The viewer: server, GUI, play state, camera and app switching.
+
+    Public attributes for apps: ``server``, ``scene``, ``gui``, ``entries`` (shown),
+    ``playing``, ``speed``, ``loop``, ``follow``, ``show_skeleton``, ``show_mesh``,
+    ``test_mode``, ``errors`` (tracebacks of app failures).
+    """
 
     def __init__(
         self,
@@ -230,6 +621,7 @@ class Viewer:
         port: int = 8080,
         test_mode: bool = False,
         apps: list[type[App]] | None = None,
+        threaded: bool = True,
     ) -> None:
         import viser
 
@@ -238,23 +630,34 @@ class Viewer:
         self.library = library
         self.test_mode = test_mode
         self.server = viser.ViserServer(host=host, port=port, label="animkit", verbose=False)
+        self.scene = self.server.scene
+        self.gui = self.server.gui
         self.lock = threading.RLock()
-        self.timeline = Timeline()
         self.app_types = apps or discover()
         self.app: App | None = None
+        self._apps: dict[int, App] = {}
+        self.playing = True
+        self.speed = 1.0
+        self.loop = True
         self.follow = True
         self.show_skeleton = True
         self.show_mesh = True
-        self._last_focus: NDArray | None = None
+        self.errors: list[str] = []
+        self.notes: list[str] = []  # page messages (errors stay, see set_status)
         self._stop = threading.Event()
         self._pending: list = []
-        self._meshes: dict = {}
-        self._entry_refs: list[Entry] = []
+        self._meshes: dict[int, tuple[Entry, dict[int, Any]]] = {}
+        self._app_keys: list = []
+        self._builtin_character: Entry | None = None
+        self._last_strip = ""
+        self._reframe = True
         self._setup_scene()
         self._setup_gui()
         self.switch_app(0)
-        self._thread = threading.Thread(target=self._loop, name="animkit-viewer", daemon=True)
-        self._thread.start()
+        self._thread = None
+        if threaded:
+            self._thread = threading.Thread(target=self._loop, name="animkit-viewer", daemon=True)
+            self._thread.start()
 
     # ------------------------------------------------------------------ setup
 
@@ -264,16 +667,23 @@ class Viewer:
         shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
         return f"http://{shown}:{self.server.get_port()}/"
 
+    @property
+    def entries(self) -> list[Entry]:
+        """The entries shown (loaded files)."""
+        return self.library.entries
+
+    def shown_entries(self) -> list[Entry]:
+        return self.library.entries
+
     def _setup_scene(self) -> None:
-        scene = self.server.scene
+        scene = self.scene
         scene.set_up_direction("+y")
         if self.test_mode:
             scene.configure_environment_map(None)
             scene.configure_default_lights(True, cast_shadow=False)
         else:
             scene.configure_default_lights(True, cast_shadow=True)
-        # checkered floor of 1 m tiles
-        n = 10
+        n = 30  # checkered floor of 1 m tiles
         light, dark = [], []
         for i in range(-n, n):
             for k in range(-n, n):
@@ -293,50 +703,64 @@ class Viewer:
                 axis=1,
             ).reshape(-1, 3)
             base = (np.arange(len(t)) * 4)[:, None]
-            f = np.concatenate([base + np.array([0, 2, 1]), base + np.array([0, 3, 2])]).astype(
-                np.uint32
-            )
+            f = np.concatenate([base + np.array([0, 2, 1]), base + np.array([0, 3, 2])])
             scene.add_mesh_simple(
                 f"/floor/{name}",
                 v.astype(np.float32),
-                f,
+                f.astype(np.uint32),
                 color=rgb,
                 receive_shadow=not self.test_mode,
                 cast_shadow=False,
             )
+        self.server.initial_camera.fov = FOV_Y
         self.server.on_client_connect(self._on_connect)
+        self.scene.on_click()(self._on_scene_click)
 
     def _on_connect(self, client) -> None:
-        """A new tab: a camera that sees the scene (the same for every tab)."""
-        client.camera.up_direction = (0.0, 1.0, 0.0)
-        focus = self._last_focus if self._last_focus is not None else np.array([0.0, 0.9, 0.0])
-        client.camera.position = tuple(np.array([2.6, 1.6, 4.2]) + focus * [1, 0, 1])
-        client.camera.look_at = tuple(np.array([0.0, 0.9, 0.0]) + focus * [1, 0, 1])
+        """A new tab: frame the characters once the tab has told its canvas size."""
+        state = {"size": (0, 0)}
+
+        def camera_moved(_cam) -> None:
+            size = (client.camera.image_width, client.camera.image_height)
+            if size != state["size"] and size[0] > 0 and size[1] > 0:
+                state["size"] = size
+                self.later(self.frame_camera, client, True, delay=0.0)
+
+        client.camera.on_update(camera_moved)
+        with client.atomic():
+            client.camera.fov = FOV_Y
 
     def _setup_gui(self) -> None:
-        gui = self.server.gui
+        gui = self.gui
+        gui.configure_theme(control_width="medium", show_share_button=False)
+        panel = gui.main_panel
+        panel.dock_right()  # the canvas is inset by the panel: all of it is uncovered
+        if hasattr(panel, "set_width"):
+            panel.set_width(PANEL_WIDTH)
         self.app_dropdown = gui.add_dropdown("App", [a.name for a in self.app_types])
         self.app_dropdown.on_update(lambda _: self.later(self.switch_app, self.app_dropdown.value))
         self.help_md = gui.add_markdown("")
+        self.status = gui.add_markdown("")
         with gui.add_folder("Timeline"):
             self.readout = gui.add_markdown("t = 0.000 s | frame 0 / 0")
             buttons = gui.add_button_group("Playback", ("<< Step", "Play / Pause", "Step >>"))
-            buttons.on_click(self._on_playback_button)
+            buttons.on_click(lambda e: self.later(self._on_playback_button, e.target.value))
             self.speed_dd = gui.add_dropdown("Speed", SPEEDS, initial_value="1.0")
             self.speed_dd.on_update(lambda _: self._set_speed())
             self.free_speed = gui.add_slider("Free speed", 0.0, 3.0, 0.05, 1.0, visible=False)
             self.free_speed.on_update(lambda _: self._set_speed())
             self.loop_cb = gui.add_checkbox("Loop", True)
-            self.loop_cb.on_update(lambda _: setattr(self.timeline, "loop", self.loop_cb.value))
+            self.loop_cb.on_update(lambda _: self.later(self.set_loop, self.loop_cb.value))
             self.time_slider = gui.add_slider("Time (s)", 0.0, 1.0, 0.001, 0.0)
             self.time_slider.on_update(self._on_scrub)
+            self.strip = gui.add_html("")
         with gui.add_folder("Display"):
             self.skel_cb = gui.add_checkbox("Skeleton", True)
             self.mesh_cb = gui.add_checkbox("Skinned mesh", True)
             self.follow_cb = gui.add_checkbox("Camera follows", True)
             for cb in (self.skel_cb, self.mesh_cb):
                 cb.on_update(lambda _: self.later(self._set_display))
-            self.follow_cb.on_update(lambda _: setattr(self, "follow", self.follow_cb.value))
+            self.follow_cb.on_update(lambda _: self.later(self._set_follow))
         with gui.add_folder("Files"):
             choices = self.library.choices()
             self.file_dd = gui.add_dropdown("File", choices or ["(none)"], disabled=not choices)
@@ -346,93 +770,159 @@ class Viewer:
             clear.on_click(lambda _: self.later(self.clear_entries))
             self.upload = gui.add_upload_button("Upload a file", hint="BVH, ASF/AMC, glTF or GLB")
             self.upload.on_upload(lambda e: self.later(self._on_upload, e))
-            self.status = gui.add_markdown("")
         self.app_folder = gui.add_folder("App controls")
-        for label, key, fn in (
-            (
-                "Next app",
-                "M",
-                lambda: self.switch_app((self._app_index() + 1) % len(self.app_types)),
-            ),
-            ("Play / pause", "S", self.toggle_play),
-            ("Speed 1.0 / 0.1", "W", self._toggle_slow),
-            ("Step forward", "N", lambda: self.step(1)),
-            ("Step back", "P", lambda: self.step(-1)),
-            ("Reset the app", "R", lambda: self.app and self.app.reset()),
+        for label, key in (
+            ("Next app", "M"),
+            ("Play / pause", "S"),
+            ("Speed 1.0 / 0.1", "W"),
+            ("Step forward", "N"),
+            ("Step back", "P"),
+            ("Reset the app", "R"),
         ):
-            try:
-                cmd = gui.add_command(label, hotkey=key)
-                cmd.on_trigger(lambda _e, fn=fn: self.later(fn))
-            except Exception:  # command palette unavailable in this viser version
-                break
+            cmd = gui.add_command(label, hotkey=key)
+            cmd.on_trigger(lambda _e, key=key: self.later(self.press, key, delay=0.0))
 
-    def later(self, fn, *args, delay: float = 0.25) -> None:
+    # ------------------------------------------------------------------ running things
+
+    def later(self, fn: Callable, *args, delay: float = 0.25) -> None:
         """Run ``fn(*args)`` on the viewer's loop thread, ``delay`` seconds from now. GUI
         callbacks that rebuild controls or scene nodes go through here, so that they never
         interleave with a frame update and the page has finished handling the event (a
-        dropdown still closing) before its controls change; viser's client can fail otherwise."""
+        dropdown still closing) before its controls change."""
         with self.lock:
             self._pending.append((time.perf_counter() + delay, fn, args))
 
-    def _run_pending(self) -> None:
+    def _guard(self, fn: Callable, *args) -> Any:
+        """Run ``fn``; an exception is printed, kept in :attr:`errors` and shown in the page."""
+        try:
+            return fn(*args)
+        except Exception as exc:
+            tb = traceback.format_exc()
+            self.errors.append(tb)
+            print(tb, file=sys.stderr, flush=True)
+            self.set_status(f"**Error in {self.app.name if self.app else 'viewer'}:** {exc}", True)
+            return None
+
+    def run_pending(self) -> None:
+        """Run the callbacks that are due (done by :meth:`tick`)."""
         now = time.perf_counter()
-        due = [p for p in self._pending if p[0] <= now]
-        self._pending = [p for p in self._pending if p[0] > now]
+        with self.lock:
+            due = [p for p in self._pending if p[0] <= now]
+            self._pending = [p for p in self._pending if p[0] > now]
         for _, fn, args in due:
-            try:
-                fn(*args)
-            except Exception:
-                traceback.print_exc()
+            self._guard(fn, *args)
+
+    def tick(self, dt: float, readout: bool = True) -> None:
+        """One frame: queued callbacks, the app's step by ``dt`` seconds (times the speed,
+        capped so a slow frame does not jump; only while playing), camera, readout."""
+        with self.lock:
+            self.run_pending()
+            if self.app is not None and self.playing:
+                self._guard(self.app.step, min(dt, 1 / 15) * self.speed)
+                if self.app.finished():
+                    self.playing = False
+            if self.follow or self._reframe:
+                self._guard(self.frame_camera)
+            if readout:
+                self._guard(self.refresh_readout)
+
+    def _loop(self) -> None:
+        last = time.perf_counter()
+        last_readout = 0.0
+        while not self._stop.is_set():
+            now = time.perf_counter()
+            dt, last = now - last, now
+            show = now - last_readout > 0.1
+            if show:
+                last_readout = now
+            self.tick(dt, readout=show)
+            time.sleep(max(1 / 30 - (time.perf_counter() - now), 0.001))
+
+    def stop(self) -> None:
+        """Stop the loop and the server; the upload folder is removed."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2)
+        self.server.stop()
+        self.library.close()
+
+    # ------------------------------------------------------------------ meshes
 
     def mesh_node(self, entry: Entry, k: int, colour=BODY_RGB):
-        """The scene mesh that shows mesh ``k`` of an entry's character, made once and reused
-        by every app (its vertices are re-sent each frame; its faces only once)."""
-        key = (id(entry), k)
-        h = self._meshes.get(key)
+        """The scene mesh that shows mesh ``k`` of an entry's character, made once per entry
+        and shared by every app (its vertices are re-sent each frame; its faces once). Removed
+        with the entry (:meth:`remove_entry`)."""
+        slot = self._meshes.setdefault(id(entry), (entry, {}))[1]
+        h = slot.get(k)
         if h is not None:
             return h
         sm = entry.character.meshes[k]
-        h = self.server.scene.add_mesh_simple(
-            f"/meshes/{len(self._meshes)}",
+        h = self.scene.add_mesh_simple(
+            f"/meshes/{entry.uid}_{k}",
             (sm.mesh.vertices * entry.display_scale).astype(np.float32),
             sm.mesh.faces.astype(np.uint32),
             color=colour,
             cast_shadow=not self.test_mode,
             receive_shadow=False,
         )
-        self._entry_refs.append(entry)  # keeps id(entry) unique while the node lives
-        self._meshes[key] = h
+        slot[k] = h
         return h
+
+    def _drop_meshes(self, entry: Entry) -> None:
+        _, slot = self._meshes.pop(id(entry), (None, {}))
+        for h in slot.values():
+            h.remove()
+
+    def builtin_character(self) -> Entry:
+        """The built-in skinned character (loaded once per viewer)."""
+        if self._builtin_character is None:
+            from .library import load_entry
+
+            self._builtin_character = load_entry("builtin:character", "animkit humanoid")
+        return self._builtin_character
 
     # ------------------------------------------------------------------ entries
 
-    def shown_entries(self) -> list[Entry]:
-        return self.library.entries
-
     def add_entry(self, entry: Entry) -> None:
         with self.lock:
-            self.library.entries.append(entry)
-            self._refresh_app()
-        notes = (
-            f" ({len(entry.warnings)} warning(s): {'; '.join(entry.warnings)[:300]})"
-            if entry.warnings
-            else ""
-        )
-        self.set_status(f"Loaded **{entry.name}**{notes}")
+            self.library.add(entry)
+            if self.app is not None:
+                self._guard(self.app.entries_changed, [entry], [])
+            self._reframe = True
+        lines = group_warnings(entry.warnings)
+        notes = "".join(f"\n- {w}" for w in lines)
+        self.set_status(f"Loaded **{entry.name}**" + (f" with warnings:{notes}" if notes else ""))
+
+    def remove_entry(self, entry: Entry) -> None:
+        with self.lock:
+            self.library.entries.remove(entry)
+            if self.app is not None:
+                self._guard(self.app.entries_changed, [], [entry])
+            self._drop_meshes(entry)
+            self._reframe = True
 
     def clear_entries(self) -> None:
         with self.lock:
+            gone = list(self.library.entries)
             self.library.entries.clear()
-            self._refresh_app()
+            if self.app is not None:
+                self._guard(self.app.entries_changed, [], gone)
+            for e in gone:
+                self._drop_meshes(e)
+            self._reframe = True
+        self.notes = []
         self.set_status("Scene cleared")
 
-    def open_file(self, key: str) -> None:
+    def open_file(self, key: str) -> Entry | None:
+        """Load one of the library's files into the scene (errors go to the page and the
+        terminal)."""
         try:
             entry = self.library.open(key)
         except Exception as exc:  # a bad file shows an error; the server keeps serving
             self.show_error(key, exc)
-            return
+            return None
         self.add_entry(entry)
+        return entry
 
     def _on_upload(self, event) -> None:
         f = self.upload.value
@@ -444,19 +934,31 @@ class Viewer:
         self.add_entry(entry)
 
     def show_error(self, what: str, exc: Exception) -> None:
+        """An error about a file: in the page (kept until the scene is cleared), as a
+        notification and in the terminal."""
         from ..errors import AnimkitError
 
         msg = str(exc) if isinstance(exc, AnimkitError) else f"{type(exc).__name__}: {exc}"
-        self.set_status(f"**Could not open {what}:** {msg}")
+        msg = self.library.public_text(msg)
+        print(f"animkit view: could not open {what}: {msg}", file=sys.stderr, flush=True)
+        self.set_status(f"**Could not open {what}:** {msg}", error=True)
         for client in self.server.get_clients().values():
             client.add_notification(
                 "Could not open file", msg[:500], color="red", auto_close_seconds=10
             )
 
-    def set_status(self, text: str) -> None:
-        self.status.content = text
+    def set_status(self, text: str, error: bool = False) -> None:
+        """Show a message in the page. Errors stay (the last five) above the latest message."""
+        text = self.library.public_text(text)
+        errors = [n for n in self.notes if n.startswith("**")]
+        if error:
+            errors = (errors + [text])[-5:]
+            self.notes = errors
+        else:
+            self.notes = errors + [text]
+        self.status.content = "\n\n".join(self.notes)
 
-    # ------------------------------------------------------------------ timeline and apps
+    # ------------------------------------------------------------------ apps and time
 
     def _app_index(self) -> int:
         return next(
@@ -464,151 +966,216 @@ class Viewer:
         )
 
     def switch_app(self, which: int | str) -> None:
+        """Stop the current app and start another (by index or name), at the same time."""
         with self.lock:
             if isinstance(which, str):
                 which = [a.name for a in self.app_types].index(which)
+            t = 0.0
             if self.app is not None:
-                self.app.deactivate()
-            self.app = self.app_types[which](self)
+                t = self.app.time()
+                self._guard(self.app.stop)
+            for cmd in self._app_keys:
+                cmd.remove()
+            self._app_keys = []
+            if which not in self._apps:  # one instance per app: it keeps its state
+                self._apps[which] = self.app_types[which](self)
+            self.app = self._apps[which]
             if self.app_dropdown.value != self.app.name:
                 self.app_dropdown.value = self.app.name
             self.help_md.content = self.app.help
-            self._last_focus = None
             with self.app_folder:
-                self.app.activate()
-            self._sync_duration()
-            self.app.update(self.timeline.time)
+                self._guard(self.app.start)
+            for key, label in self.app.keys.items():
+                cmd = self.gui.add_command(label, hotkey=key)
+                cmd.on_trigger(lambda _e, key=key: self.later(self.press, key, delay=0.0))
+                self._app_keys.append(cmd)
+            self._guard(self.app.seek, t)
+            self._reframe = True
+            self.refresh_readout()
 
-    def _refresh_app(self) -> None:
-        if self.app is not None:
-            with self.app_folder:
-                self.app.entries_changed()
-            self._sync_duration()
+    def press(self, key: str) -> None:
+        """A hotkey: the app's own keys first, then the viewer's (M, S, W, N, P, R)."""
+        key = key.upper()
+        if self.app is not None and key in self.app.keys:
+            self.app.on_key(key)
+        elif key == "M":
+            self.switch_app((self._app_index() + 1) % len(self.app_types))
+        elif key == "S":
+            self.toggle_play()
+        elif key == "W":
+            self.speed_dd.value = "0.1" if self.speed_dd.value == "1.0" else "1.0"
+            self._set_speed()
+        elif key in ("N", "P"):
+            self.step_frames(1 if key == "N" else -1)
+        elif key == "R" and self.app is not None:
+            self.app.reset()
 
-    def _sync_duration(self) -> None:
-        d, ft = self.app.duration() if self.app else (0.0, 1 / 30)
-        self.timeline.duration, self.timeline.frame_time = d, ft
-        self.timeline.wrap()
-        self.time_slider.max = max(d, 1e-3)
-        self.time_slider.step = max(ft / 4, 1e-4)
+    def set_playing(self, playing: bool) -> None:
+        if bool(playing) != self.playing:
+            self.toggle_play()
 
     def toggle_play(self) -> None:
-        self.timeline.playing = not self.timeline.playing
-        if (
-            self.timeline.playing
-            and not self.timeline.loop
-            and self.timeline.time >= self.timeline.duration
-        ):
-            self.timeline.time = 0.0
+        self.playing = not self.playing
+        if self.playing and self.app is not None and self.app.finished():
+            self.app.seek(0.0)
 
-    def step(self, frames: int) -> None:
+    def step_frames(self, frames: int) -> None:
+        """Pause and move by whole frames of the longest clip."""
         with self.lock:
-            self.timeline.playing = False
-            self.timeline.step(frames)
-            self._update_now()
+            self.playing = False
+            if self.app is None:
+                return
+            _, _, ft = self.app.clock()
+            self.app.seek(max(self.app.time() + frames * ft, 0.0))
+            self.refresh_readout()
 
-    def _on_playback_button(self, event) -> None:
-        v = event.target.value
-        if v.startswith("<<"):
-            self.step(-1)
-        elif v.endswith(">>"):
-            self.step(1)
+    def seek(self, t: float) -> None:
+        """Pause and go to time ``t`` (the slider)."""
+        with self.lock:
+            self.playing = False
+            if self.app is not None:
+                self.app.seek(max(float(t), 0.0))
+            self.refresh_readout()
+
+    def set_loop(self, loop: bool) -> None:
+        with self.lock:
+            self.loop = bool(loop)
+            if self.app is not None:
+                self.app.loop_changed(self.loop)
+
+    def _on_playback_button(self, value: str) -> None:
+        if value.startswith("<<"):
+            self.step_frames(-1)
+        elif value.endswith(">>"):
+            self.step_frames(1)
         else:
             self.toggle_play()
 
     def _set_speed(self) -> None:
         v = self.speed_dd.value
         self.free_speed.visible = v == "free"
-        self.timeline.speed = self.free_speed.value if v == "free" else float(v)
-
-    def _toggle_slow(self) -> None:
-        self.speed_dd.value = "0.1" if self.speed_dd.value == "1.0" else "1.0"
+        self.speed = self.free_speed.value if v == "free" else float(v)
 
     def _on_scrub(self, _event) -> None:
         if getattr(self, "_scrub_internal", False):
             return
-        with self.lock:
-            self.timeline.time = float(self.time_slider.value)
-            self.timeline.playing = False
-            self._update_now()
+        self.later(self.seek, float(self.time_slider.value), delay=0.0)
 
     def _set_display(self) -> None:
-        self.show_skeleton = self.skel_cb.value
-        self.show_mesh = self.mesh_cb.value
         with self.lock:
+            self.show_skeleton = self.skel_cb.value
+            self.show_mesh = self.mesh_cb.value
             if self.app is not None:
-                self.app.entries_changed()
-                self.app.update(self.timeline.time)
+                self.app.display_changed()
 
-    def _update_now(self) -> None:
+    def _set_follow(self) -> None:
+        self.follow = self.follow_cb.value
+        if self.follow:
+            self._reframe = True
+
+    def refresh_readout(self) -> None:
+        """The time readout, the slider and the timeline strip."""
         if self.app is None:
             return
-        try:
-            self.app.update(self.timeline.time)
-        except Exception:
-            traceback.print_exc()
-        self._follow_camera()
-        self._refresh_readout()
-
-    def _refresh_readout(self) -> None:
-        tl = self.timeline
-        state = "playing" if tl.playing else "paused"
+        t, d, ft = self.app.clock()
+        frames = round(d / ft) if ft > 0 else 0
+        state = "playing" if self.playing else "paused"
         self.readout.content = (
-            f"t = {tl.time:.3f} s | frame {tl.frame} / {max(tl.frame_count - 1, 0)} | "
-            f"speed {tl.speed:g} | {state}"
+            f"t = {t:.3f} s | frame {round(t / ft) if ft > 0 else 0} / {frames} | "
+            f"speed {self.speed:g} | {state}"
         )
         self._scrub_internal = True
         try:
-            self.time_slider.value = min(max(tl.time, 0.0), self.time_slider.max)
+            self.time_slider.max = max(d, 1e-3)
+            self.time_slider.step = max(ft / 4, 1e-4)
+            self.time_slider.value = min(max(t, 0.0), self.time_slider.max)
         finally:
             self._scrub_internal = False
+        strip = timeline_svg(self.app.tracks())
+        if strip != self._last_strip:
+            self.strip.content = strip
+            self._last_strip = strip
 
-    def _follow_camera(self) -> None:
-        if not self.follow or self.app is None:
-            self._last_focus = None
+    # ------------------------------------------------------------------ camera
+
+    def frame_camera(self, client=None, reset: bool | None = None) -> None:
+        """Frame the app's :meth:`App.framing_points` in each tab (or one ``client``), from the
+        tab's canvas size. ``reset`` (default: after a switch or file change) goes back to the
+        default view direction; otherwise the tab's current direction is kept."""
+        if self.app is None:
             return
-        focus = self.app.focus()
-        if focus is None:
+        points = self.app.framing_points()
+        reset = self._reframe if reset is None else reset
+        if points is None or len(points) == 0:
             return
-        if self._last_focus is not None:
-            delta = focus - self._last_focus
-            delta[1] = 0.0
-            if np.linalg.norm(delta) > 1e-6:
-                for client in self.server.get_clients().values():
-                    cam = client.camera
-                    look_at = np.asarray(cam.look_at) + delta
-                    cam.position = (
-                        np.asarray(cam.position) + delta
-                    )  # position first, as viser wants
-                    cam.look_at = look_at
-        self._last_focus = np.array(focus, dtype=float)
+        from ..framing import frame_points
 
-    def _loop(self) -> None:
-        last = time.perf_counter()
-        last_readout = 0.0
-        while not self._stop.is_set():
-            now = time.perf_counter()
-            dt = now - last
-            last = now
-            with self.lock:
-                self._run_pending()
-                if self.app is not None and self.timeline.playing:
-                    self.timeline.advance(dt)
-                    try:
-                        self.app.update(self.timeline.time)
-                    except Exception:
-                        traceback.print_exc()
-                    self._follow_camera()
-                if now - last_readout > 0.1:
-                    self._refresh_readout()
-                    last_readout = now
-            period = max(min(self.timeline.frame_time, 1 / 30), 1 / 60)
-            time.sleep(max(period - (time.perf_counter() - now), 0.001))
+        clients = [client] if client is not None else list(self.server.get_clients().values())
+        if reset or not clients:
+            eye, target = frame_points(
+                points, fov_y=FOV_Y, aspect=1.0, direction=VIEW_DIRECTION, up=UP
+            )
+            self.server.initial_camera.position = tuple(eye)
+            self.server.initial_camera.look_at = tuple(target)
+        for c in clients:
+            cam = c.camera
+            if cam.image_width <= 0 or cam.image_height <= 0:
+                continue
+            direction = VIEW_DIRECTION
+            if not reset:
+                d = np.asarray(cam.position) - np.asarray(cam.look_at)
+                if np.linalg.norm(d) > 1e-9:
+                    direction = d / np.linalg.norm(d)
+            eye, target = frame_points(
+                points, fov_y=cam.fov, aspect=cam.aspect, direction=direction, up=UP
+            )
+            dist = np.linalg.norm(eye - target)
+            moved = max(
+                np.linalg.norm(eye - np.asarray(cam.position)),
+                np.linalg.norm(target - np.asarray(cam.look_at)),
+            )
+            if reset or moved > 2e-3 * dist:
+                with c.atomic():
+                    cam.position = tuple(eye)
+                    cam.look_at = tuple(target)
+        if client is None:
+            self._reframe = False
 
-    def stop(self) -> None:
-        import shutil
+    # ------------------------------------------------------------------ input
 
-        self._stop.set()
-        self._thread.join(timeout=2)
-        self.server.stop()
-        shutil.rmtree(self.library.upload_dir, ignore_errors=True)
+    def _on_scene_click(self, event) -> None:
+        self.later(self.click, event.ray_origin, event.ray_direction, event.screen_pos, delay=0.0)
+
+    def click(self, origin, direction, screen=(0.0, 0.0), client=None) -> Click:
+        """A click along a ray (display units): picks a joint and calls the app's on_click."""
+        click = Click(np.asarray(origin, float), np.asarray(direction, float), tuple(screen))
+        click.client = client
+        if self.app is not None:
+            click.view, click.joint = pick_joint(self.app.pickable(), origin, direction)
+            self.app.on_click(click)
+        return click
+
+    def add_gizmo(
+        self,
+        name: str,
+        on_change: Callable[[NDArray, NDArray, str], None],
+        *,
+        position: Sequence[float] = (0.0, 0.0, 0.0),
+        wxyz: Sequence[float] = (1.0, 0.0, 0.0, 0.0),
+        scale: float = 0.25,
+        translate: bool = True,
+        rotate: bool = True,
+    ) -> Gizmo:
+        """A transform gizmo at scene path ``name``; drags call ``on_change(position, wxyz,
+        phase)``. Pass the result to :meth:`App.own`."""
+        h = self.scene.add_transform_controls(
+            name,
+            scale=scale,
+            position=tuple(position),
+            wxyz=tuple(wxyz),
+            disable_axes=not translate,
+            disable_sliders=not translate,
+            disable_rotations=not rotate,
+            depth_test=False,
+        )
+        return Gizmo(self, h, on_change)

@@ -8,9 +8,13 @@ are ever read.
 
 from __future__ import annotations
 
+import itertools
 import os
+import re
+import shutil
 import tempfile
 import warnings
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,8 +23,9 @@ from ..errors import AnimkitError
 from ..motion import KeyframeMotion, Motion
 from ..skinning import Character
 
-__all__ = ["MAX_UPLOAD_BYTES", "READABLE", "Entry", "Library", "load_entry"]
+__all__ = ["MAX_UPLOAD_BYTES", "READABLE", "Entry", "Library", "group_warnings", "load_entry"]
 
+_UIDS = itertools.count()  # node-name suffixes only; no state depends on it
 READABLE = (".bvh", ".amc", ".asf", ".gltf", ".glb")
 MAX_UPLOAD_BYTES = 64 * 1024 * 1024
 
@@ -43,6 +48,9 @@ class Entry:
         character: the skinned character, or ``None`` for a bare skeleton.
         warnings: problems found while loading (shown in the page).
         height: body height in file units (for display scaling).
+        current: index of the motion played.
+        keys: key times (seconds) of a keyframe source, for the timeline strip.
+        uid: a number unique among the entries of one process (scene node names).
     """
 
     name: str
@@ -51,6 +59,8 @@ class Entry:
     warnings: list[str] = field(default_factory=list)
     height: float = 1.0
     current: int = 0
+    keys: tuple[float, ...] = ()
+    uid: int = field(default_factory=lambda: next(_UIDS))
 
     @property
     def motion(self) -> Motion:
@@ -67,12 +77,31 @@ class Entry:
 
 
 def _height(motion: Motion, character: Character | None) -> float:
-    if character is not None and character.meshes:
-        v = np.concatenate(character.skin())
-        return float(np.ptp(v[:, 1])) or float(np.ptp(v, axis=0).max())
-    from ..info import estimate_body_size
+    """The body's height in file units: its extent along the display's up axis (+Y) over a
+    few frames (joints and end sites), at least half its largest extent (a quadruped, a body
+    lying down). Meshes are left out: a file's ground plane or prop must not size the body."""
+    from ..kinematics import end_site_positions, forward_kinematics
 
-    return estimate_body_size(motion).height
+    idx = np.unique(np.linspace(0, motion.num_frames - 1, min(9, motion.num_frames)).round())
+    ext = []
+    for f in idx.astype(int):
+        p = motion.posture(f)
+        frames = forward_kinematics(p)
+        pts = np.concatenate([frames.positions, end_site_positions(p.skeleton, frames)])
+        ext.append(np.ptp(pts, axis=0))
+    e = np.median(np.array(ext), axis=0)
+    h = max(float(e[1]), 0.5 * float(e.max()))
+    return h if h > 0 else 1.0
+
+
+def group_warnings(messages: list[str]) -> list[str]:
+    """One line per kind of warning, with a count: messages that differ only in numbers or
+    quoted names are one kind (``"... (x5)"``, the first message shown)."""
+    kinds: dict[str, list[str]] = {}
+    for m in messages:
+        key = re.sub(r"'[^']*'|\"[^\"]*\"|\d+(\.\d+)?", "#", m)
+        kinds.setdefault(key, []).append(m)
+    return [v[0] if len(v) == 1 else f"{v[0]} (x{len(v)})" for v in kinds.values()]
 
 
 def load_entry(path: str, name: str | None = None) -> Entry:
@@ -107,7 +136,10 @@ def load_entry(path: str, name: str | None = None) -> Entry:
     if isinstance(obj, (Motion, KeyframeMotion)):
         m = _sampled(obj)
         character = _builtin_body_for(m)
-        return Entry(label, [m], character, notes, _height(m, character))
+        keys = ()
+        if isinstance(obj, KeyframeMotion):
+            keys = tuple(float(k) - obj.start_time for k in obj.key_times)
+        return Entry(label, [m], character, notes, _height(m, character), keys=keys)
     raise AnimkitError(f"{path}: nothing to show in a {type(obj).__name__}")
 
 
@@ -135,7 +167,38 @@ class Library:
                 if os.path.isfile(full) and fn.lower().endswith(READABLE):
                     self.allowed.setdefault(fn, full)
         self.entries: list[Entry] = []
-        self.upload_dir = tempfile.mkdtemp(prefix="animkit-uploads-")
+        self._upload_dir: str | None = None
+        self._cleanup: weakref.finalize | None = None
+
+    @property
+    def upload_dir(self) -> str:
+        """The private folder uploads are written to (made on first use, removed by
+        :meth:`close` or when the library is collected or the process exits)."""
+        if self._upload_dir is None:
+            self._upload_dir = tempfile.mkdtemp(prefix="animkit-uploads-")
+            self._cleanup = weakref.finalize(self, shutil.rmtree, self._upload_dir, True)
+        return self._upload_dir
+
+    def close(self) -> None:
+        """Remove the upload folder."""
+        if self._cleanup is not None:
+            self._cleanup()
+        self._upload_dir = self._cleanup = None
+
+    def add(self, entry: Entry) -> None:
+        self.entries.append(entry)
+
+    def public_text(self, text: str) -> str:
+        """``text`` with the server's own folders (uploads, the named files' folders) left
+        out, for the page."""
+        dirs = {os.path.dirname(p) for p in self.allowed.values() if not p.startswith("builtin:")}
+        if self._upload_dir:
+            dirs.add(self._upload_dir)
+        dirs.add(tempfile.gettempdir())
+        for d in sorted(dirs, key=len, reverse=True):
+            if d and d != os.sep:
+                text = text.replace(d + os.sep, "")
+        return re.sub(r"animkit-uploads-[\w]+[/\\]", "", text)
 
     def choices(self) -> list[str]:
         return list(self.allowed)

@@ -1,81 +1,82 @@
-"""Motion playback: every loaded file side by side, looping on the shared timeline."""
+"""Motion playback: every loaded file side by side, each looping by its own clip's rule."""
 
 from __future__ import annotations
 
-import numpy as np
-
-from ..framework import App, CharacterView
+from ..framework import App, Player
 
 ORDER = 10
+SPACING = 1.3  # display metres between the characters' slots
 
 
 class PlaybackApp(App):
     name = "Motion playback"
     help = (
-        "Plays every loaded motion (BVH, ASF/AMC, glTF) side by side. Use the timeline to pause "
+        "Plays every loaded motion (BVH, ASF/AMC, glTF) side by side; each clip loops at its "
+        "own duration and walks carry on forward (root motion). Use the timeline to pause "
         "(**S**), step (**N**/**P**), switch speed 1.0 / 0.1 (**W**) or scrub. Pick a clip for "
         "files with several animations below. Add files in *Files*; **M** switches app."
     )
 
-    def activate(self) -> None:
-        gui = self.server.gui
-        self.views: list[CharacterView] = []
-        entries = self.viewer.shown_entries()
-        spacing = 1.3
-        for i, entry in enumerate(entries):
-            x = (i - (len(entries) - 1) / 2) * spacing
-            view = CharacterView(
-                self.viewer,
-                f"/app/play{i}",
-                entry,
-                offset=(x, 0.0, 0.0),
-                skeleton=self.viewer.show_skeleton,
-                mesh=self.viewer.show_mesh,
-            )
-            self.views.append(view)
-            self.handles.append(_Remover(view))
-            if len(entry.motions) > 1:
-                dd = gui.add_dropdown(
-                    f"{entry.name[:24]} clip",
-                    [m.name or f"clip {k}" for k, m in enumerate(entry.motions)],
-                    initial_value=entry.motion.name or f"clip {entry.current}",
-                )
-                dd.on_update(lambda _e, entry=entry, dd=dd: self._pick(entry, dd))
-                self.handles.append(dd)
-        if not entries:
-            self.handles.append(gui.add_markdown("*Nothing loaded: add a file in Files.*"))
+    def start(self) -> None:
+        self.clip_menus: dict[int, object] = {}
+        self.empty = None
+        for entry in self.viewer.entries:
+            self._add(entry)
+        self._layout()
 
-    def _pick(self, entry, dd) -> None:
-        names = [m.name or f"clip {k}" for k, m in enumerate(entry.motions)]
-        entry.current = names.index(dd.value)
-        self.viewer._sync_duration()
-
-    def update(self, t: float) -> None:
-        for view in self.views:
-            view.update(
-                view.entry.motion.posture_at(
-                    t, mode="loop" if self.viewer.timeline.loop else "clamp"
+    def _add(self, entry) -> Player:
+        player = self.add_player(
+            entry,
+            f"/app/play{entry.uid}",
+            skeleton=self.viewer.show_skeleton,
+            mesh=self.viewer.show_mesh,
+        )
+        if len(entry.motions) > 1:
+            names = [m.name or f"clip {k}" for k, m in enumerate(entry.motions)]
+            dd = self.own(
+                self.viewer.gui.add_dropdown(
+                    f"{entry.name[:24]} clip", names, initial_value=names[entry.current]
                 )
             )
+            dd.on_update(
+                lambda _e, p=player, dd=dd, names=names: self.viewer.later(
+                    self._pick, p, names.index(dd.value), delay=0.0
+                )
+            )
+            self.clip_menus[entry.uid] = dd
+        return player
 
-    def focus(self):
-        if not self.views:
-            return None
-        pts = [
-            v.entry.motion.posture_at(self.viewer.timeline.time).root_position * v.scale + v.offset
-            for v in self.views
-        ]
-        return np.mean(pts, axis=0)
+    def _layout(self) -> None:
+        n = len(self.players)
+        for i, p in enumerate(self.players):
+            p.view.set_slot(((i - (n - 1) / 2) * SPACING, 0.0, 0.0))
+            p.view.update(p.posture)
+        if n == 0 and self.empty is None:
+            self.empty = self.own(
+                self.viewer.gui.add_markdown("*Nothing loaded: add a file in Files.*")
+            )
+        elif n and self.empty is not None:
+            self.empty.remove()
+            self._owned.remove(self.empty)
+            self.empty = None
 
+    def _pick(self, player: Player, k: int) -> None:
+        player.entry.current = k
+        player.set_clip(player.entry.motion)
 
-class _Remover:
-    """Adapts a CharacterView to the handles list (removed on deactivate)."""
-
-    def __init__(self, view: CharacterView) -> None:
-        self.view = view
-
-    def remove(self) -> None:
-        self.view.remove()
+    def entries_changed(self, added, removed) -> None:
+        """Only the changed characters are added or removed; the others keep playing."""
+        t = self.time()
+        for entry in removed:
+            for p in [p for p in self.players if p.entry is entry]:
+                self.remove_player(p)
+            dd = self.clip_menus.pop(entry.uid, None)
+            if dd is not None:
+                dd.remove()
+                self._owned.remove(dd)
+        for entry in added:
+            self._add(entry).seek(t)
+        self._layout()
 
 
 APP = PlaybackApp

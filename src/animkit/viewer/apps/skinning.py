@@ -7,8 +7,8 @@ import numpy as np
 
 from ...rotations import quat_from_axis_angle, quat_mul
 from ...skinning import dual_quaternion_skinning, linear_blend_skinning
-from ..framework import BODY_RGB, App
-from ..library import load_entry
+from ...action import Action
+from ..framework import BODY_RGB, App, Track
 
 ORDER = 30
 
@@ -33,133 +33,191 @@ class SkinningApp(App):
         "(blue 0 to red 1). Uses the built-in character and every skinned glTF you load."
     )
 
-    def _subjects(self):
-        skinned = [
-            e for e in self.viewer.shown_entries() if e.character is not None and e.character.meshes
-        ]
-        if not skinned:
-            if not hasattr(self.viewer, "_builtin_character_entry"):
-                self.viewer._builtin_character_entry = load_entry(
-                    "builtin:character", "animkit humanoid"
-                )
-            skinned = [self.viewer._builtin_character_entry]
-        return skinned
+    def __init__(self, viewer) -> None:
+        super().__init__(viewer)
+        self.choice: str | None = None
+        self.bone_name: str | None = None
+        self.twist_deg = 0.0
+        self.show_weights = True
+        self.action: Action | None = None
 
-    def activate(self) -> None:
-        gui = self.server.gui
-        scene = self.server.scene
+    def _subjects(self):
+        skinned = [e for e in self.viewer.entries if e.character is not None and e.character.meshes]
+        return skinned or [self.viewer.builtin_character()]
+
+    def start(self) -> None:
+        gui = self.viewer.gui
         candidates = self._subjects()
         labels = [e.name for e in candidates]
-        chosen = getattr(self.viewer, "_skinning_choice", labels[0])
-        if chosen not in labels:
-            chosen = labels[0]
-        self.pick = gui.add_dropdown("Character", labels, initial_value=chosen)
-        self.pick.on_update(lambda _: self._choose(self.pick.value))
-        self.handles.append(self.pick)
-        self.subjects = [candidates[labels.index(chosen)]]
-        first = self.subjects[0]
-        names = list(first.skeleton.names)
+        if self.choice not in labels:
+            self.choice = labels[0]
+        self.pick = self.own(gui.add_dropdown("Character", labels, initial_value=self.choice))
+        self.pick.on_update(lambda _: self.viewer.later(self._choose, self.pick.value))
+        entry = candidates[labels.index(self.choice)]
+        self.entry = entry
+        names = list(entry.skeleton.names)
         default = next(
             (n for n in ("left_forearm", "LeftForeArm", "left_upper_arm") if n in names),
             names[min(1, len(names) - 1)],
         )
-        state = self.__dict__.setdefault("state", {})
-        bone = state.get("bone", default)
-        self.bone = gui.add_dropdown(
-            "Bone (weights)", names, initial_value=bone if bone in names else default
+        if self.bone_name not in names:
+            self.bone_name = default
+        self.bone = self.own(gui.add_dropdown("Bone (weights)", names, initial_value=self.bone_name))
+        self.twist = self.own(
+            gui.add_slider("Extra twist of the bone (deg)", -180, 180, 5, self.twist_deg)
         )
-        self.twist = gui.add_slider(
-            "Extra twist of the bone (deg)", -180, 180, 5, state.get("twist", 0)
-        )
-        self.show_w = gui.add_checkbox("Show weights", state.get("show", True))
-        self.handles += [self.bone, self.twist, self.show_w]
-
-        def changed(_event) -> None:
-            state.update(bone=self.bone.value, twist=self.twist.value, show=self.show_w.value)
-            self.viewer.later(self.viewer._refresh_app)
-
-        self.bone.on_update(changed)
-        self.show_w.on_update(changed)
-        self.twist.on_update(lambda _: state.update(twist=self.twist.value))
+        self.show_w = self.own(gui.add_checkbox("Show weights", self.show_weights))
+        self.bone.on_update(lambda _: self.viewer.later(self._set_bone, delay=0.0))
+        self.show_w.on_update(lambda _: self.viewer.later(self._set_bone, delay=0.0))
+        self.twist.on_update(lambda _: self.viewer.later(self._set_twist, delay=0.0))
+        t = self.action.time if self.action is not None else 0.0
+        self.action = Action(entry.motion, loop=self.viewer.loop, root_motion=False)
+        self.action.seek(t)
+        scene = self.viewer.scene
+        s = entry.display_scale
+        start = entry.motion.root_positions[0] * s * [1.0, 0.0, 1.0]
         self.items = []
-        for i, entry in enumerate(self.subjects):
-            s = entry.display_scale
-            char = entry.character
-            base_x = (i - (len(self.subjects) - 1) / 2) * 2.6
-            for k, (label, method, dx) in enumerate((("LBS", "lbs", -0.6), ("DQS", "dqs", 0.6))):
-                offset = np.array([base_x + dx, 0.0, 0.0])
-                meshes = []
-                for m_i, sm in enumerate(char.meshes):
-                    h = scene.add_mesh_simple(
-                        f"/app/skin{i}_{method}_{m_i}",
-                        (sm.mesh.vertices * s + offset).astype(np.float32),
-                        sm.mesh.faces.astype(np.uint32),
-                        color=BODY_RGB,
-                        cast_shadow=not self.viewer.test_mode,
-                        receive_shadow=False,
-                    )
-                    meshes.append(h)
-                    self.handles.append(h)
-                lab = scene.add_label(
-                    f"/app/skin{i}_{method}_label",
-                    f"{label}: {entry.name}",
-                    position=tuple(offset + np.array([0.0, 1.95, 0.0])),
-                )
-                self.handles.append(lab)
-                pts = None
-                if k == 0 and self.show_w.value and self.bone.value in entry.skeleton.names:
-                    sm = char.meshes[0]
-                    j = entry.skeleton.index(self.bone.value)
-                    w = np.zeros(sm.mesh.num_vertices)
-                    for kk in range(sm.num_influences):
-                        w += np.where(
-                            sm.joints[sm.bone_indices[:, kk]] == j, sm.bone_weights[:, kk], 0.0
+        self.pts = None
+        self.box = None
+        for label, method, dx in (("LBS", "lbs", -0.6), ("DQS", "dqs", 0.6)):
+            offset = np.array([dx, 0.0, 0.0]) - start
+            meshes = []
+            for m_i, sm in enumerate(entry.character.meshes):
+                meshes.append(
+                    self.own(
+                        scene.add_mesh_simple(
+                            f"/app/skin_{method}_{m_i}",
+                            (sm.mesh.vertices * s + offset).astype(np.float32),
+                            sm.mesh.faces.astype(np.uint32),
+                            color=BODY_RGB,
+                            cast_shadow=not self.viewer.test_mode,
+                            receive_shadow=False,
                         )
-                    self.weighted = np.nonzero(w > 0.02)[0]  # only where the bone acts
-                    pts = scene.add_point_cloud(
-                        f"/app/skin{i}_weights",
-                        (sm.mesh.vertices[self.weighted] * s + offset).astype(np.float32),
-                        _heat(w[self.weighted]),
-                        point_size=0.008,
-                        point_shape="circle",
                     )
-                    self.handles.append(pts)
-                self.items.append((entry, method, offset, meshes, pts))
-
-    def update(self, t: float) -> None:
-        mode = "loop" if self.viewer.timeline.loop else "clamp"
-        for entry, method, offset, meshes, pts in self.items:
-            char = entry.character
-            pose = entry.motion.posture_at(t, mode=mode)
-            if self.twist.value and self.bone.value in entry.skeleton.names:
-                j = entry.skeleton.index(self.bone.value)
-                kids = entry.skeleton.children(j)
-                axis = entry.skeleton.offsets[kids[0]] if kids else np.array([1.0, 0, 0])
-                if np.linalg.norm(axis) < 1e-9:
-                    axis = np.array([1.0, 0, 0])
-                rot = np.array(pose.rotations)
-                rot[j] = quat_mul(rot[j], quat_from_axis_angle(axis, np.deg2rad(self.twist.value)))
-                pose = type(pose)(
-                    pose.skeleton, rot, pose.root_position, pose.translations, pose.scales
                 )
-            s = entry.display_scale
-            for h, sm, bones in zip(meshes, char.meshes, char.bone_matrices(pose), strict=True):
-                fn = linear_blend_skinning if method == "lbs" else dual_quaternion_skinning
-                v = fn(bones, sm.bone_indices, sm.bone_weights, sm.mesh.vertices) * s + offset
-                h.vertices = v.astype(np.float32)
-                if pts is not None and sm is char.meshes[0]:
-                    pts.points = v[self.weighted].astype(np.float32)
+            self.own(
+                scene.add_label(
+                    f"/app/skin_{method}_label",
+                    f"{label}: {entry.name}",
+                    position=tuple(np.array([dx, 1.95, 0.0])),
+                )
+            )
+            self.items.append((method, offset, meshes))
+        self._make_weights()
+        self.seek(t)
+
+    def _make_weights(self) -> None:
+        if self.pts is not None:
+            self.pts.remove()
+            self._owned.remove(self.pts)
+            self.pts = None
+        entry = self.entry
+        if not (self.show_weights and self.bone_name in entry.skeleton.names):
+            return
+        sm = entry.character.meshes[0]
+        j = entry.skeleton.index(self.bone_name)
+        w = np.zeros(sm.mesh.num_vertices)
+        for kk in range(sm.num_influences):
+            w += np.where(sm.joints[sm.bone_indices[:, kk]] == j, sm.bone_weights[:, kk], 0.0)
+        self.weighted = np.nonzero(w > 0.02)[0]  # only where the bone acts
+        offset = self.items[0][1]
+        self.pts = self.own(
+            self.viewer.scene.add_point_cloud(
+                "/app/skin_weights",
+                (sm.mesh.vertices[self.weighted] * entry.display_scale + offset).astype(np.float32),
+                _heat(w[self.weighted]),
+                point_size=0.008,
+                point_shape="circle",
+            )
+        )
+
+    def _set_bone(self) -> None:
+        self.bone_name = self.bone.value
+        self.show_weights = bool(self.show_w.value)
+        self._make_weights()
+        self.update()
+
+    def _set_twist(self) -> None:
+        self.twist_deg = float(self.twist.value)
+        self.update()
 
     def _choose(self, label: str) -> None:
-        self.viewer._skinning_choice = label
-        self.viewer.later(self.viewer._refresh_app)
+        self.choice = label
+        t = self.time()
+        self.stop()
+        self.start()
+        self.seek(t)
 
-    def duration(self):
-        subs = getattr(self, "subjects", None) or self._subjects()
-        return max(e.motion.duration for e in subs), min(e.motion.frame_time for e in subs)
+    def entries_changed(self, added, removed) -> None:
+        labels = [e.name for e in self._subjects()]
+        if labels != list(self.pick.options) or self.choice not in labels:
+            self._choose(self.choice if self.choice in labels else labels[0])
 
-    def focus(self):
-        return None
+    def display_changed(self) -> None:
+        pass  # this app always shows the meshes
+
+    def step(self, dt: float) -> None:
+        self.posture = self.action.step(dt)
+        self.update()
+
+    def seek(self, t: float) -> None:
+        self.posture = self.action.seek(t)
+        self.update()
+
+    def time(self) -> float:
+        return float(self.action.time) if self.action is not None else 0.0
+
+    def clock(self):
+        clip = self.action.clip
+        d = float(clip.duration)
+        t = self.action.time
+        t = t % d if self.action.loop and d > 0 and t > d else min(t, d)
+        return float(t), d, float(getattr(clip, "frame_time", None) or 1 / 30)
+
+    def finished(self) -> bool:
+        return not self.action.loop and self.action.time >= self.action.clip.duration
+
+    def loop_changed(self, loop: bool) -> None:
+        t = self.action.time
+        self.action = Action(self.action.clip, loop=loop, root_motion=False)
+        self.seek(t)
+
+    def tracks(self):
+        return [Track(self.entry.name, self.clock()[1], self.clock()[0], keys=self.entry.keys)]
+
+    def update(self) -> None:
+        entry = self.entry
+        char = entry.character
+        pose = self.posture
+        if self.twist_deg and self.bone_name in entry.skeleton.names:
+            j = entry.skeleton.index(self.bone_name)
+            kids = entry.skeleton.children(j)
+            axis = entry.skeleton.offsets[kids[0]] if kids else np.array([1.0, 0, 0])
+            if np.linalg.norm(axis) < 1e-9:
+                axis = np.array([1.0, 0, 0])
+            rot = np.array(pose.rotations)
+            rot[j] = quat_mul(rot[j], quat_from_axis_angle(axis, np.deg2rad(self.twist_deg)))
+            pose = type(pose)(pose.skeleton, rot, pose.root_position, pose.translations, pose.scales)
+        s = entry.display_scale
+        for method, offset, meshes in self.items:
+            fn = linear_blend_skinning if method == "lbs" else dual_quaternion_skinning
+            for h, sm, bones in zip(meshes, char.meshes, char.bone_matrices(pose), strict=True):
+                v = fn(bones, sm.bone_indices, sm.bone_weights, sm.mesh.vertices) * s + offset
+                h.vertices = v.astype(np.float32)
+                lo, hi = v.min(axis=0), v.max(axis=0)
+                if self.box is not None:
+                    lo, hi = np.minimum(lo, self.box[0]), np.maximum(hi, self.box[1])
+                self.box = (lo, hi)
+                if self.pts is not None and method == "lbs" and sm is char.meshes[0]:
+                    self.pts.points = v[self.weighted].astype(np.float32)
+
+    def framing_points(self):
+        """The corners of the box the skins have filled since the app started."""
+        if self.box is None:
+            return None
+        lo, hi = self.box
+        c = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
+        return lo + c * (hi - lo)
 
 
 APP = SkinningApp

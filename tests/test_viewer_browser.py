@@ -28,11 +28,21 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+#: what the page shows: the built-in walk (m, skinned), a Bandai run (cm, starts 5 m from the
+#: origin and runs towards it) and a MakeHuman zombie walk (Z-up, dm, travels)
+FILES = (
+    "bvh/bandai_namco/dataset-2_run_normal_001.bvh",
+    "bvh/makehuman/zombieWalk1.bvh",
+)
+
+
 @pytest.fixture(scope="module")
-def viewer():
+def viewer(shared_data):
     from animkit.viewer import start
 
-    v = start(test_mode=True, port=free_port())
+    v = start(
+        ["builtin:walk", *(str(shared_data / f) for f in FILES)], test_mode=True, port=free_port()
+    )
     yield v
     v.stop()
 
@@ -123,23 +133,37 @@ def character_pixels(page) -> int:
     return int(character_mask(img, ("body",)).sum())
 
 
-def framing_problem(page) -> str | None:
-    """None when the character lies inside the uncovered canvas (not touching its edges) and
-    spans at least a quarter of its height; else what is wrong."""
+def framing_problem(page, min_span: float = 0.25, min_pixels: int = 200) -> str | None:
+    """None when the character pixels lie inside the uncovered canvas (not touching its
+    edges) and span at least ``min_span`` of its height; else what is wrong."""
     img, (x0, y0, x1, y1) = canvas_image(page)
     mask = character_mask(img)
     ys, xs = np.nonzero(mask)
-    if len(xs) < 200:
+    if len(xs) < min_pixels:
         return f"only {len(xs)} character pixels"
-    # a few stray pixels (anti-aliasing, UI chrome) do not count: use the 0.2% tails
-    lx, hx = np.percentile(xs, [0.2, 99.8])
-    ly, hy = np.percentile(ys, [0.2, 99.8])
+    # a few stray pixels (anti-aliasing) do not count: use the 0.1% tails
+    lx, hx = np.percentile(xs, [0.1, 99.9])
+    ly, hy = np.percentile(ys, [0.1, 99.9])
     edge = 2
     if lx < x0 + edge or hx > x1 - 1 - edge or ly < y0 + edge or hy > y1 - 1 - edge:
-        return f"character box x {lx:.0f}..{hx:.0f} y {ly:.0f}..{hy:.0f} leaves {x0}..{x1} x {y0}..{y1}"
-    if hy - ly < 0.25 * (y1 - y0):
+        return (
+            f"character box x {lx:.0f}..{hx:.0f} y {ly:.0f}..{hy:.0f} "
+            f"leaves the uncovered canvas {x0}..{x1} x {y0}..{y1}"
+        )
+    if hy - ly < min_span * (y1 - y0):
         return f"character spans {hy - ly:.0f} px of a {y1 - y0} px tall canvas"
     return None
+
+
+def show_only(viewer, keep):
+    """Hide every drawn character but ``keep`` (None: show all again). The camera is not
+    touched: it frames the characters whether they are drawn or not."""
+    with viewer.lock:
+        for p in viewer.app.players:
+            on = keep is None or p is keep
+            p.view.node.visible = on
+            for h, _ in p.view.meshes:
+                h.visible = on and p.view._mesh_shown
 
 
 def pick_app(page, viewer, name):
@@ -158,21 +182,30 @@ def test_character_framed_in_every_app(browser, viewer, size, tmp_path):
     page.wait_for_selector("canvas[data-engine]", timeout=60_000)
     page.add_style_tag(content=HIDE_NOTICE)  # the headless browser's software-WebGL notice
     page.wait_for_function("document.body.innerText.includes('t = ')", timeout=60_000)
-    viewer.later(viewer.set_playing, True, delay=0.0)
     problems = []
     for name in [a.name for a in viewer.app_types]:
         if viewer.app.name != name:
             pick_app(page, viewer, name)
+        viewer.later(viewer.set_playing, True, delay=0.0)
         time.sleep(1.0)  # the switch, then a frame or two of software WebGL
-        start = time.time()
         for k in range(5):
-            while time.time() < start + k * 2.4:
-                time.sleep(0.05)
-            problem = framing_problem(page)
-            if problem:
-                shot = tmp_path / f"{name}_{k}.png"
-                page.screenshot(path=str(shot))
-                problems.append(f"{name} at {size} t+{time.time() - start:.1f}s: {problem}")
+            if k:
+                time.sleep(2.4)  # of playback
+            viewer.later(viewer.set_playing, False, delay=0.0)
+            assert wait_for(lambda: not viewer.playing)
+            players = list(viewer.app.players)
+            checks = [(None, framing_problem(page))]  # together: in view and large enough
+            for p in players if len(players) > 1 else ():
+                show_only(viewer, p)  # and each of them in view
+                time.sleep(0.6)
+                checks.append((p.entry.name, framing_problem(page, 0.0, 30)))
+            show_only(viewer, None)
+            for who, problem in checks:
+                if problem:
+                    shot = tmp_path / f"{name}_{k}_{who}.png"
+                    page.screenshot(path=str(shot))
+                    problems.append(f"{name} at {size}, moment {k}, {who or 'all'}: {problem}")
+            viewer.later(viewer.set_playing, True, delay=0.0)
     page.close()
     assert not problems, "\n".join(problems)
 

@@ -285,7 +285,15 @@ def cmd_view(args: argparse.Namespace) -> int:
             raise _UsageError(f"{f}: no such file")
     if args.dir and not os.path.isdir(args.dir):
         raise _UsageError(f"{args.dir}: not a folder")
-    serve(args.files, folder=args.dir, host=args.host, port=args.port, test_mode=args.test_mode)
+    up = "auto" if args.up is None else args.up
+    serve(
+        args.files,
+        folder=args.dir,
+        host=args.host,
+        port=args.port,
+        test_mode=args.test_mode,
+        up=up,
+    )
     return 0
 
 
@@ -475,6 +483,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--test-mode",
         action="store_true",
         help="no environment map and no shadows (for software WebGL)",
+    )
+    sp.add_argument(
+        "--up",
+        choices=("x", "y", "z", "-x", "-y", "-z"),
+        help="the motion files' up axis (default: detected; a clear non-Y axis is turned "
+        "upright and said so; --up y keeps the files' axes)",
     )
     sp.set_defaults(func=cmd_view)
 

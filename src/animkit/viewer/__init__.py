@@ -29,13 +29,16 @@ def start(
     port=8080,
     test_mode=False,
     threaded=True,
+    up="auto",
 ):
     """Start a viewer and return it (call ``stop()`` when done).
 
     ``files`` are loaded into the scene and listed in the page; with none (and no ``folder``)
     the built-in character's walk is shown and the other built-in motions are listed. A file
     that cannot be read is reported in the page and on stderr. ``threaded=False`` runs no loop
-    thread: the caller drives :meth:`~animkit.viewer.framework.Viewer.tick` (tests).
+    thread: the caller drives :meth:`~animkit.viewer.framework.Viewer.tick` (tests). ``up``:
+    the files' up axis, or ``"auto"`` (a clearly detected non-Y axis is turned upright, said
+    in the page and the terminal), or None (as stored).
     """
     from .framework import Viewer
     from .library import Library
@@ -46,7 +49,7 @@ def start(
     else:
         initial = names
     viewer = Viewer(
-        Library(names, folder), host=host, port=port, test_mode=test_mode, threaded=threaded
+        Library(names, folder, up), host=host, port=port, test_mode=test_mode, threaded=threaded
     )
     for key in initial:
         viewer.open_file(key if key.startswith("builtin:") else os.path.basename(key))
@@ -54,9 +57,17 @@ def start(
 
 
 def serve(files=(), **kw) -> None:
-    """Start a viewer and block until interrupted."""
+    """Start a viewer and block until interrupted (Ctrl+C or SIGTERM); the upload folder is
+    removed on the way out."""
+    import signal
+    import threading
     import time
 
+    def interrupted(_signum, _frame):
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, interrupted)
     viewer = start(files, **kw)
     print(f"animkit viewer: {viewer.url}  (Ctrl+C to stop)", flush=True)
     try:

@@ -47,13 +47,13 @@ import time
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..action import Action
-from ..body import bone_links
+from ..body import body_root, bone_links
 from ..kinematics import SegmentFrames, end_site_positions, forward_kinematics
 from ..motion import Posture
 from ..skinning import bone_matrices, linear_blend_skinning
@@ -61,11 +61,11 @@ from .library import Entry, Library, group_warnings
 
 __all__ = [
     "BODY_RGB",
+    "PANEL_WIDTH",
     "App",
     "CharacterView",
     "Click",
     "Gizmo",
-    "PANEL_WIDTH",
     "Player",
     "Track",
     "Viewer",
@@ -81,7 +81,8 @@ JOINT_SIZE = 0.035  # joint sphere diameter, display metres
 PANEL_WIDTH = 320  # px: the GUI panel, docked at the right edge (the canvas is inset by it)
 VIEW_DIRECTION = np.array([2.6, 0.7, 4.2]) / np.linalg.norm([2.6, 0.7, 4.2])  # target -> eye
 UP = np.array([0.0, 1.0, 0.0])
-FOV_Y = np.deg2rad(50.0)
+FOV_Y_DEG = 50.0  # the tabs' vertical field of view
+FOV_Y = np.deg2rad(FOV_Y_DEG)
 
 
 # ---------------------------------------------------------------------- timeline strip
@@ -124,7 +125,9 @@ def timeline_svg(tracks: Sequence[Track], width: int = 280, row: int = 18) -> st
     for i, tr in enumerate(tracks):
         y = i * row + 2
         x1 = label_w + w * tr.duration / span
-        out.append(f"<text x='0' y='{y + row * 0.65:.1f}' fill='#444'>{escape(tr.name[:12])}</text>")
+        out.append(
+            f"<text x='0' y='{y + row * 0.65:.1f}' fill='#444'>{escape(tr.name[:12])}</text>"
+        )
         out.append(
             f"<rect x='{label_w}' y='{y}' width='{max(x1 - label_w, 1):.1f}' "
             f"height='{row - 4}' fill='#dfe6ee' rx='2'/>"
@@ -158,10 +161,71 @@ def timeline_svg(tracks: Sequence[Track], width: int = 280, row: int = 18) -> st
 # ---------------------------------------------------------------------- drawing
 
 
-def _envelope(entry: Entry, samples: int = 48) -> NDArray:
+def linear_to_srgb(c: NDArray) -> NDArray:
+    """Linear 0..1 colour components to sRGB-encoded 0..1."""
+    c = np.clip(np.asarray(c, dtype=float), 0.0, 1.0)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
+
+
+def mesh_colour_groups(
+    mesh, default: tuple[int, int, int] = BODY_RGB, max_groups: int = 8
+) -> list[tuple[tuple[int, int, int], NDArray]]:
+    """The mesh's faces grouped by colour, ``[(rgb uint8 sRGB, face indices), ...]``.
+
+    The colour is the material's base colour factor times its base colour texture sampled at
+    each face's UV centroid (nearest texel, glTF's top-left UV origin); a textured mesh's face
+    colours are clustered into at most ``max_groups`` colours (k-means from fixed starting
+    colours, so the same mesh gives the same groups). No material, or a plain white one, gives
+    ``default``. viser's simple meshes take one colour each: a group is one scene mesh.
+    """
+    faces = np.arange(len(mesh.faces))
+    mat = getattr(mesh, "material", None)
+    if mat is None:
+        return [(default, faces)]
+    factor = np.asarray(mat.base_color, dtype=float)[:3]
+    uvs = getattr(mesh, "uvs", None)
+    if mat.texture is None or uvs is None:
+        if np.allclose(factor, 1.0):
+            return [(default, faces)]
+        rgb = np.round(linear_to_srgb(factor) * 255).astype(int)
+        return [(tuple(int(c) for c in rgb), faces)]
+    tex = np.asarray(mat.texture)
+    h, w = tex.shape[:2]
+    uv = np.asarray(uvs, dtype=float)[np.asarray(mesh.faces)].mean(axis=1)
+    px = np.clip(np.floor((uv[:, 0] % 1.0) * w), 0, w - 1).astype(int)
+    py = np.clip(np.floor((uv[:, 1] % 1.0) * h), 0, h - 1).astype(int)
+    srgb = tex[py, px, :3].astype(float) / 255.0
+    # the factor multiplies the texture in linear space
+    lin = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4) * factor
+    col = np.round(linear_to_srgb(lin) * 255)
+    uniq, label = np.unique(col, axis=0, return_inverse=True)
+    label = label.reshape(-1)
+    k = len(uniq)
+    centres = uniq.astype(float)
+    if k > max_groups:  # k-means from farthest-point starts (deterministic)
+        k = max_groups
+        centres = [col[0]]
+        for _ in range(k - 1):
+            d = np.min([((col - c) ** 2).sum(-1) for c in centres], axis=0)
+            centres.append(col[int(np.argmax(d))])
+        centres = np.array(centres, dtype=float)
+        for _ in range(12):
+            label = np.argmin(((col[:, None] - centres[None]) ** 2).sum(-1), axis=1)
+            for g in range(k):
+                if np.any(label == g):
+                    centres[g] = col[label == g].mean(axis=0)
+    out = []
+    for g in range(k):
+        sel = np.nonzero(label == g)[0]
+        if len(sel):
+            out.append((tuple(int(c) for c in np.round(centres[g])), sel))
+    return out
+
+
+def _envelope(entry: Entry, body: int, samples: int = 48) -> NDArray:
     """(2, 3) box (file units) of every joint, end site and skinned vertex over the clip,
-    relative to the root's horizontal position in the same frame (the character's own extent,
-    whatever its units)."""
+    relative to the horizontal position of joint ``body`` (the one that carries the body) in
+    the same frame: the character's own extent, whatever its units."""
     m = entry.motion
     idx = np.unique(np.linspace(0, m.num_frames - 1, min(samples, m.num_frames)).round())
     pts = []
@@ -169,7 +233,8 @@ def _envelope(entry: Entry, samples: int = 48) -> NDArray:
         p = m.posture(f)
         frames = forward_kinematics(p)
         here = np.concatenate([frames.positions, end_site_positions(p.skeleton, frames)])
-        rel = here - p.root_position * [1.0, 0.0, 1.0]
+        ground = frames.positions[body] * [1.0, 0.0, 1.0]
+        rel = here - ground
         pts.append(rel)
         if entry.character is not None and entry.character.meshes and len(pts) % 6 == 1:
             world = np.concatenate([frames.rotations, frames.positions[..., None]], axis=-1)
@@ -182,10 +247,59 @@ def _envelope(entry: Entry, samples: int = 48) -> NDArray:
                     sm.bone_weights,
                     sm.mesh.vertices,
                 )[0]
-                pts.append(v[:: max(1, len(v) // 2000)] - p.root_position * [1.0, 0.0, 1.0])
+                pts.append(v[:: max(1, len(v) // 2000)] - ground)
     allp = np.concatenate(pts)
     allp = allp[np.all(np.isfinite(allp), axis=1)]
     return np.stack([allp.min(axis=0), allp.max(axis=0)])
+
+
+class MeshNode:
+    """One skinned mesh in the scene, drawn in the file's colours: one viser mesh per colour
+    group (:func:`mesh_colour_groups`), each with the vertices its faces use."""
+
+    def __init__(self, viewer: Viewer, name: str, entry: Entry, sm, colour=BODY_RGB) -> None:
+        self.parts = []
+        v = sm.mesh.vertices * entry.display_scale
+        faces = np.asarray(sm.mesh.faces)
+        for g, (rgb, sel) in enumerate(mesh_colour_groups(sm.mesh, colour)):
+            used, local = np.unique(faces[sel], return_inverse=True)
+            h = viewer.scene.add_mesh_simple(
+                f"{name}_{g}",
+                v[used].astype(np.float32),
+                local.reshape(-1, 3).astype(np.uint32),
+                color=rgb,
+                cast_shadow=not viewer.test_mode,
+                receive_shadow=False,
+            )
+            self.parts.append((h, used))
+
+    @property
+    def visible(self) -> bool:
+        return all(h.visible for h, _ in self.parts)
+
+    @visible.setter
+    def visible(self, value: bool) -> None:
+        for h, _ in self.parts:
+            h.visible = value
+
+    @property
+    def opacity(self) -> float | None:
+        return self.parts[0][0].opacity if self.parts else None
+
+    @opacity.setter
+    def opacity(self, value: float | None) -> None:
+        for h, _ in self.parts:
+            h.opacity = value
+
+    def set_vertices(self, vertices: NDArray) -> None:
+        """``(V, 3)`` display-space vertices of the whole mesh."""
+        for h, used in self.parts:
+            h.vertices = vertices[used].astype(np.float32)
+
+    def remove(self) -> None:
+        for h, _ in self.parts:
+            h.remove()
+        self.parts = []
 
 
 class CharacterView:
@@ -220,6 +334,7 @@ class CharacterView:
         self.offset = self._offset_for(entry.motion)
         sk = entry.skeleton
         self.links = bone_links(entry.motion)
+        self.body = body_root(entry.motion)
         self.positions = np.zeros((len(sk), 3))
         self.frames: SegmentFrames | None = None
         self.bones_h = self.joints_h = None
@@ -227,12 +342,13 @@ class CharacterView:
         self._envelope: NDArray | None = None
         self._skeleton_shown = False
         self._mesh_shown = False
+        self.node = viewer.scene.add_frame(root, show_axes=False)  # parent of the drawing
         self.set_visible(skeleton, mesh)
 
     def _offset_for(self, motion) -> NDArray:
         if not self.recentre:
             return self.slot.copy()
-        start = motion.root_positions[0] * self.scale  # cancel where the file places the root
+        start = forward_kinematics(motion.posture(0)).positions[body_root(motion)] * self.scale
         return self.slot - np.array([start[0], 0.0, start[2]])
 
     def set_slot(self, offset: Sequence[float]) -> None:
@@ -290,15 +406,19 @@ class CharacterView:
             for h, sm in self.meshes:
                 bones = bone_matrices(world, sm)[None]
                 v = linear_blend_skinning(bones, sm.bone_indices, sm.bone_weights, sm.mesh.vertices)
-                h.vertices = (v[0] * s + o).astype(np.float32)
+                h.set_vertices(v[0] * s + o)
         return frames
 
     def envelope(self) -> NDArray:
         """(8, 3) corners of the character's box around where it is now (display units)."""
         if self._envelope is None:
-            self._envelope = _envelope(self.entry)
+            self._envelope = _envelope(self.entry, self.body)
         lo, hi = self._envelope * self.scale
-        here = (self.positions[0] if self.frames is not None else self.offset) * [1.0, 0.0, 1.0]
+        here = (self.positions[self.body] if self.frames is not None else self.offset) * [
+            1.0,
+            0.0,
+            1.0,
+        ]
         base = here + self.offset * [0.0, 1.0, 0.0]
         corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
         return base + lo + corners * (hi - lo)
@@ -306,9 +426,7 @@ class CharacterView:
     def remove(self) -> None:
         """Remove the skeleton nodes; the pooled mesh nodes are hidden (see
         :meth:`Viewer.mesh_node`)."""
-        for h in (self.bones_h, self.joints_h):
-            if h is not None:
-                h.remove()
+        self.node.remove()  # and the skeleton nodes under it
         self.bones_h = self.joints_h = None
         for h, _ in self.meshes:
             h.visible = False
@@ -354,9 +472,14 @@ class Player:
 
     def set_loop(self, loop: bool) -> None:
         if self.action.loop != loop:
-            t = self.action.time
-            self.action = Action(self.action.clip, loop=loop, root_motion=self.root_motion)
+            t = self.local_time()
+            self.action.loop = loop
             self.seek(t)
+
+    def set_root_motion(self, on: bool) -> None:
+        if self.action.root_motion != on:
+            self.root_motion = self.action.root_motion = on
+            self.seek(self.action.elapsed)
 
     def set_clip(self, clip) -> None:
         """Play another clip from its start (e.g. another animation of the same file)."""
@@ -366,9 +489,7 @@ class Player:
 
     def local_time(self) -> float:
         """The time within the clip, seconds in ``[0, duration]``."""
-        d = self.action.clip.duration
-        t = self.action.time
-        return float(t % d) if self.action.loop and d > 0 and t > d else float(min(t, d))
+        return float(self.action.time - self.action.clip.start_time)
 
     def remove(self) -> None:
         self.view.remove()
@@ -469,7 +590,7 @@ class App:
 
     name = "app"
     help = ""
-    keys: dict[str, str] = {}
+    keys: ClassVar[dict[str, str]] = {}
 
     def __init__(self, viewer: Viewer) -> None:
         self.viewer = viewer
@@ -499,7 +620,7 @@ class App:
     def add_player(self, entry: Entry, root: str, **view_options) -> Player:
         """A character drawn under scene path ``root`` and played by an Action (owned by the
         app). ``view_options`` go to :class:`CharacterView`; ``root_motion`` to the Action."""
-        root_motion = view_options.pop("root_motion", True)
+        root_motion = view_options.pop("root_motion", self.viewer.root_motion)
         view = CharacterView(self.viewer, root, entry, **view_options)
         player = Player(view, loop=self.viewer.loop, root_motion=root_motion)
         self.players.append(player)
@@ -536,18 +657,21 @@ class App:
         return p.local_time(), float(p.action.clip.duration), float(ft)
 
     def time(self) -> float:
-        """The current time, seconds (what :meth:`seek` takes)."""
-        return float(self.players[0].action.time) if self.players else 0.0
+        """The playback time, seconds since the start (what :meth:`seek` takes; past the
+        clip's duration while looping)."""
+        return float(self.players[0].action.elapsed) if self.players else 0.0
 
     def finished(self) -> bool:
         """True when nothing loops and every clip has reached its end."""
-        return bool(self.players) and all(
-            not p.action.loop and p.action.time >= p.action.clip.duration for p in self.players
-        )
+        return bool(self.players) and all(p.action.finished for p in self.players)
 
     def loop_changed(self, loop: bool) -> None:
         for p in self.players:
             p.set_loop(loop)
+
+    def root_motion_changed(self, on: bool) -> None:
+        for p in self.players:
+            p.set_root_motion(on)
 
     # input
     def on_key(self, key: str) -> None:
@@ -644,6 +768,8 @@ class Viewer:
         self.show_mesh = True
         self.errors: list[str] = []
         self.notes: list[str] = []  # page messages (errors stay, see set_status)
+        self._error_notes: list[str] = []
+        self._last_note = ""
         self._stop = threading.Event()
         self._pending: list = []
         self._meshes: dict[int, tuple[Entry, dict[int, Any]]] = {}
@@ -651,6 +777,8 @@ class Viewer:
         self._builtin_character: Entry | None = None
         self._last_strip = ""
         self._reframe = True
+        self._followers: dict[int, Any] = {}  # client id -> animkit.framing.Follower
+        self._root_motion_choice: bool | None = None
         self._setup_scene()
         self._setup_gui()
         self.switch_app(0)
@@ -727,6 +855,7 @@ class Viewer:
                 self.later(self.frame_camera, client, True, delay=0.0)
 
         client.camera.on_update(camera_moved)
+        self.server.on_client_disconnect(lambda c: self._followers.pop(c.client_id, None))
         with client.atomic():
             client.camera.fov = FOV_Y
 
@@ -738,7 +867,12 @@ class Viewer:
         if hasattr(panel, "set_width"):
             panel.set_width(PANEL_WIDTH)
         self.app_dropdown = gui.add_dropdown("App", [a.name for a in self.app_types])
-        self.app_dropdown.on_update(lambda _: self.later(self.switch_app, self.app_dropdown.value))
+        self.app_dropdown.on_update(
+            lambda e: (
+                e.client is not None  # not our own switch_app
+                and self.later(self.switch_app, self.app_dropdown.value)
+            )
+        )
         self.help_md = gui.add_markdown("")
         self.status = gui.add_markdown("")
         with gui.add_folder("Timeline"):
@@ -758,6 +892,17 @@ class Viewer:
             self.skel_cb = gui.add_checkbox("Skeleton", True)
             self.mesh_cb = gui.add_checkbox("Skinned mesh", True)
             self.follow_cb = gui.add_checkbox("Camera follows", True)
+            self.root_cb = gui.add_checkbox(
+                "Root motion",
+                True,
+                hint="loops carry the character on; off by default for files side by side",
+            )
+            self.root_cb.on_update(
+                lambda e: (
+                    e.client is not None
+                    and self.later(self.set_root_motion, self.root_cb.value, delay=0.0)
+                )
+            )
             for cb in (self.skel_cb, self.mesh_cb):
                 cb.on_update(lambda _: self.later(self._set_display))
             self.follow_cb.on_update(lambda _: self.later(self._set_follow))
@@ -822,7 +967,7 @@ class Viewer:
                 if self.app.finished():
                     self.playing = False
             if self.follow or self._reframe:
-                self._guard(self.frame_camera)
+                self._guard(self.frame_camera, None, None, dt)
             if readout:
                 self._guard(self.refresh_readout)
 
@@ -856,15 +1001,7 @@ class Viewer:
         h = slot.get(k)
         if h is not None:
             return h
-        sm = entry.character.meshes[k]
-        h = self.scene.add_mesh_simple(
-            f"/meshes/{entry.uid}_{k}",
-            (sm.mesh.vertices * entry.display_scale).astype(np.float32),
-            sm.mesh.faces.astype(np.uint32),
-            color=colour,
-            cast_shadow=not self.test_mode,
-            receive_shadow=False,
-        )
+        h = MeshNode(self, f"/meshes/{entry.uid}_{k}", entry, entry.character.meshes[k], colour)
         slot[k] = h
         return h
 
@@ -888,10 +1025,13 @@ class Viewer:
             self.library.add(entry)
             if self.app is not None:
                 self._guard(self.app.entries_changed, [entry], [])
-            self._reframe = True
+            self._sync_root_motion()
         lines = group_warnings(entry.warnings)
-        notes = "".join(f"\n- {w}" for w in lines)
-        self.set_status(f"Loaded **{entry.name}**" + (f" with warnings:{notes}" if notes else ""))
+        for note in entry.notes:
+            print(f"animkit view: {entry.name}: {note}", flush=True)
+        shown = [f"*{n}*" for n in entry.notes] + lines
+        notes = "".join(f"\n- {w}" for w in shown)
+        self.set_status(f"Loaded **{entry.name}**" + (f":{notes}" if notes else ""))
 
     def remove_entry(self, entry: Entry) -> None:
         with self.lock:
@@ -899,7 +1039,7 @@ class Viewer:
             if self.app is not None:
                 self._guard(self.app.entries_changed, [], [entry])
             self._drop_meshes(entry)
-            self._reframe = True
+            self._sync_root_motion()
 
     def clear_entries(self) -> None:
         with self.lock:
@@ -909,8 +1049,8 @@ class Viewer:
                 self._guard(self.app.entries_changed, [], gone)
             for e in gone:
                 self._drop_meshes(e)
-            self._reframe = True
-        self.notes = []
+            self._sync_root_motion()
+        self._error_notes = []
         self.set_status("Scene cleared")
 
     def open_file(self, key: str) -> Entry | None:
@@ -950,12 +1090,12 @@ class Viewer:
     def set_status(self, text: str, error: bool = False) -> None:
         """Show a message in the page. Errors stay (the last five) above the latest message."""
         text = self.library.public_text(text)
-        errors = [n for n in self.notes if n.startswith("**")]
         if error:
-            errors = (errors + [text])[-5:]
-            self.notes = errors
+            self._error_notes = [*self._error_notes, text][-5:]
+            self._last_note = ""
         else:
-            self.notes = errors + [text]
+            self._last_note = text
+        self.notes = [*self._error_notes, *([self._last_note] if self._last_note else [])]
         self.status.content = "\n\n".join(self.notes)
 
     # ------------------------------------------------------------------ apps and time
@@ -1037,6 +1177,29 @@ class Viewer:
                 self.app.seek(max(float(t), 0.0))
             self.refresh_readout()
 
+    @property
+    def root_motion(self) -> bool:
+        """Whether looping clips carry the characters on (:class:`animkit.action.Action`).
+        Unless the user chose, on for one file and off for several side by side (they would
+        drift apart without end)."""
+        if self._root_motion_choice is not None:
+            return self._root_motion_choice
+        return len(self.entries) <= 1
+
+    def set_root_motion(self, on: bool | None) -> None:
+        """The user's choice (None: back to the default)."""
+        with self.lock:
+            self._root_motion_choice = None if on is None else bool(on)
+            self._sync_root_motion()
+
+    def _sync_root_motion(self) -> None:
+        on = self.root_motion
+        if self.root_cb.value != on:
+            self.root_cb.value = on
+        if self.app is not None:
+            self.app.root_motion_changed(on)
+        self._reframe = True
+
     def set_loop(self, loop: bool) -> None:
         with self.lock:
             self.loop = bool(loop)
@@ -1098,43 +1261,52 @@ class Viewer:
 
     # ------------------------------------------------------------------ camera
 
-    def frame_camera(self, client=None, reset: bool | None = None) -> None:
-        """Frame the app's :meth:`App.framing_points` in each tab (or one ``client``), from the
-        tab's canvas size. ``reset`` (default: after a switch or file change) goes back to the
-        default view direction; otherwise the tab's current direction is kept."""
+    def frame_camera(self, client=None, reset: bool | None = None, dt: float = 1 / 30) -> None:
+        """Frame the app's :meth:`App.framing_points` in each tab (or one ``client``) with
+        :class:`animkit.framing.Follower` (eased, never letting a point leave the view), from the
+        tab's own canvas size. ``reset`` (default: after a switch or file change) snaps to the
+        default view direction; otherwise the tab's current direction is kept (the user may
+        orbit)."""
+        from ..framing import Follower, frame_points
+
         if self.app is None:
             return
         points = self.app.framing_points()
         reset = self._reframe if reset is None else reset
         if points is None or len(points) == 0:
             return
-        from ..framing import frame_points
-
-        clients = [client] if client is not None else list(self.server.get_clients().values())
-        if reset or not clients:
+        if reset and client is None:
             eye, target = frame_points(
-                points, fov_y=FOV_Y, aspect=1.0, direction=VIEW_DIRECTION, up=UP
-            )
+                points, fov_y=FOV_Y_DEG, aspect=4 / 3, direction=-VIEW_DIRECTION, up=UP
+            )  # what a tab shows before it has told its canvas size
             self.server.initial_camera.position = tuple(eye)
             self.server.initial_camera.look_at = tuple(target)
+        clients = [client] if client is not None else list(self.server.get_clients().values())
         for c in clients:
             cam = c.camera
             if cam.image_width <= 0 or cam.image_height <= 0:
                 continue
-            direction = VIEW_DIRECTION
-            if not reset:
-                d = np.asarray(cam.position) - np.asarray(cam.look_at)
-                if np.linalg.norm(d) > 1e-9:
-                    direction = d / np.linalg.norm(d)
-            eye, target = frame_points(
-                points, fov_y=cam.fov, aspect=cam.aspect, direction=direction, up=UP
-            )
+            follower = self._followers.get(c.client_id)
+            if follower is None:
+                follower = Follower(
+                    fov_y=np.rad2deg(cam.fov), aspect=cam.aspect, direction=-VIEW_DIRECTION, up=UP
+                )
+                self._followers[c.client_id] = follower
+            follower.fov_y = float(np.rad2deg(cam.fov))
+            direction = -VIEW_DIRECTION
+            if reset:
+                follower.reset()
+            else:
+                d = np.asarray(cam.look_at) - np.asarray(cam.position)
+                if np.linalg.norm(d) > 1e-9 and abs(d @ UP) < 0.995 * np.linalg.norm(d):
+                    direction = d
+            eye, target = follower.update(points, dt, direction=direction, aspect=cam.aspect)
             dist = np.linalg.norm(eye - target)
             moved = max(
                 np.linalg.norm(eye - np.asarray(cam.position)),
                 np.linalg.norm(target - np.asarray(cam.look_at)),
             )
-            if reset or moved > 2e-3 * dist:
+            if reset or moved > 1e-3 * dist:
                 with c.atomic():
                     cam.position = tuple(eye)
                     cam.look_at = tuple(target)

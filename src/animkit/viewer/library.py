@@ -50,6 +50,7 @@ class Entry:
         height: body height in file units (for display scaling).
         current: index of the motion played.
         keys: key times (seconds) of a keyframe source, for the timeline strip.
+        notes: what was done to show it (e.g. the up axis turned), for the page and terminal.
         uid: a number unique among the entries of one process (scene node names).
     """
 
@@ -60,6 +61,7 @@ class Entry:
     height: float = 1.0
     current: int = 0
     keys: tuple[float, ...] = ()
+    notes: list[str] = field(default_factory=list)
     uid: int = field(default_factory=lambda: next(_UIDS))
 
     @property
@@ -104,14 +106,40 @@ def group_warnings(messages: list[str]) -> list[str]:
     return [v[0] if len(v) == 1 else f"{v[0]} (x{len(v)})" for v in kinds.values()]
 
 
-def load_entry(path: str, name: str | None = None) -> Entry:
-    """Load a file or ``builtin:...`` into an :class:`Entry` (raises AnimkitError)."""
+def _upright(m: Motion, up: str | None, notes: list[str]) -> Motion:
+    """``m`` turned so that its up axis is +Y: ``up="auto"`` applies a clearly detected non-Y
+    axis (:func:`animkit.up_axis.detect_up`), saying so in ``notes``; an axis name applies it;
+    None leaves the motion as it is."""
+    from ..editing import convert
+    from ..up_axis import detect_up
+
+    if up is None:
+        return m
+    if up == "auto":
+        found = detect_up(m)
+        if found is None or found == "y":
+            return m
+        notes.append(
+            f"up axis detected as {found if found.startswith('-') else '+' + found}: "
+            "turned upright (--up y keeps the file's axes)"
+        )
+        return convert(m, up=found)
+    return convert(m, up=up)
+
+
+def load_entry(path: str, name: str | None = None, up: str | None = "auto") -> Entry:
+    """Load a file or ``builtin:...`` into an :class:`Entry` (raises AnimkitError).
+
+    ``up``: the file's up axis ("y", "z", "-z", "x", ...), ``"auto"`` (default: a clearly
+    detected non-Y axis is turned to +Y and said in :attr:`Entry.notes`) or None (as stored).
+    A skinned character (glTF, always Y-up) is never turned."""
     from .. import load
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         obj = load(path)
-    notes = [str(w.message) for w in caught]
+    warned = [str(w.message) for w in caught]
+    notes: list[str] = []
     label = name or (path if path.startswith("builtin:") else os.path.basename(path))
     if isinstance(obj, Character):
         motions = [_sampled(m) for m in obj.motions]
@@ -132,14 +160,14 @@ def load_entry(path: str, name: str | None = None) -> Entry:
                     name="rest",
                 )
             ]
-        return Entry(label, motions, obj, notes, _height(motions[0], obj))
+        return Entry(label, motions, obj, warned, _height(motions[0], obj), notes=notes)
     if isinstance(obj, (Motion, KeyframeMotion)):
-        m = _sampled(obj)
+        m = _upright(_sampled(obj), up, notes)
         character = _builtin_body_for(m)
         keys = ()
         if isinstance(obj, KeyframeMotion):
             keys = tuple(float(k) - obj.start_time for k in obj.key_times)
-        return Entry(label, [m], character, notes, _height(m, character), keys=keys)
+        return Entry(label, [m], character, warned, _height(m, character), keys=keys, notes=notes)
     raise AnimkitError(f"{path}: nothing to show in a {type(obj).__name__}")
 
 
@@ -155,7 +183,10 @@ def _builtin_body_for(motion: Motion) -> Character | None:
 class Library:
     """The entries the viewer can show, and the files it is allowed to read."""
 
-    def __init__(self, files: list[str], folder: str | None = None) -> None:
+    def __init__(
+        self, files: list[str], folder: str | None = None, up: str | None = "auto"
+    ) -> None:
+        self.up = up  # see load_entry
         self.allowed: dict[str, str] = {}  # label -> absolute path (or builtin:)
         for f in files:
             key = f if f.startswith("builtin:") else os.path.basename(f)
@@ -207,7 +238,7 @@ class Library:
         """Load one of the allowed files by its label."""
         if key not in self.allowed:
             raise AnimkitError(f"{key!r} is not one of the files this viewer may read")
-        return load_entry(self.allowed[key], key)
+        return load_entry(self.allowed[key], key, self.up)
 
     def open_upload(self, filename: str, content: bytes) -> Entry:
         """Load an uploaded file (size-limited; written to a private folder first)."""
@@ -223,4 +254,4 @@ class Library:
         path = os.path.join(self.upload_dir, safe)
         with open(path, "wb") as fh:
             fh.write(content)
-        return load_entry(path, f"{safe} (uploaded)")
+        return load_entry(path, f"{safe} (uploaded)", self.up)

@@ -3,6 +3,8 @@ playing motion; click a joint to pick it and turn it with the gizmo."""
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from ...motion import Posture
@@ -22,7 +24,7 @@ class ForwardKinematicsApp(App):
         "it, then turn it with the gizmo: the turn is kept as an extra local rotation on top of "
         "the motion (**X** clears the turns)."
     )
-    keys = {"X": "Clear the joint turns"}
+    keys: ClassVar[dict[str, str]] = {"X": "Clear the joint turns"}
 
     def __init__(self, viewer) -> None:
         super().__init__(viewer)

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...action import Action
 from ...rotations import quat_from_axis_angle, quat_mul
 from ...skinning import dual_quaternion_skinning, linear_blend_skinning
-from ...action import Action
 from ..framework import BODY_RGB, App, Track
 
 ORDER = 30
@@ -62,7 +62,9 @@ class SkinningApp(App):
         )
         if self.bone_name not in names:
             self.bone_name = default
-        self.bone = self.own(gui.add_dropdown("Bone (weights)", names, initial_value=self.bone_name))
+        self.bone = self.own(
+            gui.add_dropdown("Bone (weights)", names, initial_value=self.bone_name)
+        )
         self.twist = self.own(
             gui.add_slider("Extra twist of the bone (deg)", -180, 180, 5, self.twist_deg)
         )
@@ -70,7 +72,7 @@ class SkinningApp(App):
         self.bone.on_update(lambda _: self.viewer.later(self._set_bone, delay=0.0))
         self.show_w.on_update(lambda _: self.viewer.later(self._set_bone, delay=0.0))
         self.twist.on_update(lambda _: self.viewer.later(self._set_twist, delay=0.0))
-        t = self.action.time if self.action is not None else 0.0
+        t = self.action.elapsed if self.action is not None else 0.0
         self.action = Action(entry.motion, loop=self.viewer.loop, root_motion=False)
         self.action.seek(t)
         scene = self.viewer.scene
@@ -165,21 +167,19 @@ class SkinningApp(App):
         self.update()
 
     def time(self) -> float:
-        return float(self.action.time) if self.action is not None else 0.0
+        return float(self.action.elapsed) if self.action is not None else 0.0
 
     def clock(self):
         clip = self.action.clip
-        d = float(clip.duration)
-        t = self.action.time
-        t = t % d if self.action.loop and d > 0 and t > d else min(t, d)
-        return float(t), d, float(getattr(clip, "frame_time", None) or 1 / 30)
+        t = float(self.action.time - clip.start_time)
+        return t, float(clip.duration), float(getattr(clip, "frame_time", None) or 1 / 30)
 
     def finished(self) -> bool:
-        return not self.action.loop and self.action.time >= self.action.clip.duration
+        return self.action.finished
 
     def loop_changed(self, loop: bool) -> None:
-        t = self.action.time
-        self.action = Action(self.action.clip, loop=loop, root_motion=False)
+        t = self.action.time - self.action.clip.start_time
+        self.action.loop = loop
         self.seek(t)
 
     def tracks(self):
@@ -197,7 +197,9 @@ class SkinningApp(App):
                 axis = np.array([1.0, 0, 0])
             rot = np.array(pose.rotations)
             rot[j] = quat_mul(rot[j], quat_from_axis_angle(axis, np.deg2rad(self.twist_deg)))
-            pose = type(pose)(pose.skeleton, rot, pose.root_position, pose.translations, pose.scales)
+            pose = type(pose)(
+                pose.skeleton, rot, pose.root_position, pose.translations, pose.scales
+            )
         s = entry.display_scale
         for method, offset, meshes in self.items:
             fn = linear_blend_skinning if method == "lbs" else dual_quaternion_skinning

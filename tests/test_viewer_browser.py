@@ -102,7 +102,7 @@ def canvas_image(page):
         """() => {
         const c = document.querySelector('canvas[data-engine]').getBoundingClientRect();
         let x0 = 0, x1 = c.width;
-        for (const el of document.querySelectorAll('[class*="Panel"], [class*="panel"]')) {
+        for (const el of document.querySelectorAll('.mantine-Paper-root, [class*="Panel"]')) {
             const r = el.getBoundingClientRect();
             if (r.width < 50 || r.height < 200 || getComputedStyle(el).display === 'none') continue;
             const top = Math.max(r.top, c.top), bot = Math.min(r.bottom, c.bottom);
@@ -133,11 +133,15 @@ def character_pixels(page) -> int:
     return int(character_mask(img, ("body",)).sum())
 
 
-def framing_problem(page, min_span: float = 0.25, min_pixels: int = 200) -> str | None:
+def framing_problem(
+    page, min_span: float = 0.25, min_pixels: int = 200, centred: float | None = 0.12
+) -> str | None:
     """None when the character pixels lie inside the uncovered canvas (not touching its
-    edges) and span at least ``min_span`` of its height; else what is wrong."""
+    edges), span at least ``min_span`` of its height and (unless ``centred`` is None) have
+    their box centre within ``centred`` of its size from its centre; else what is wrong."""
     img, (x0, y0, x1, y1) = canvas_image(page)
     mask = character_mask(img)
+    mask[:, :x0] = mask[:, x1:] = False  # a panel over the canvas: its pixels are not the scene
     ys, xs = np.nonzero(mask)
     if len(xs) < min_pixels:
         return f"only {len(xs)} character pixels"
@@ -152,6 +156,14 @@ def framing_problem(page, min_span: float = 0.25, min_pixels: int = 200) -> str 
         )
     if hy - ly < min_span * (y1 - y0):
         return f"character spans {hy - ly:.0f} px of a {y1 - y0} px tall canvas"
+    if centred is not None:
+        off_x = abs((lx + hx) / 2 - (x0 + x1) / 2) / (x1 - x0)
+        off_y = abs((ly + hy) / 2 - (y0 + y1) / 2) / (y1 - y0)
+        if max(off_x, off_y) > centred:
+            return (
+                f"character box centre is off the uncovered canvas' centre by "
+                f"{off_x:.0%} of its width, {off_y:.0%} of its height"
+            )
     return None
 
 
@@ -198,7 +210,7 @@ def test_character_framed_in_every_app(browser, viewer, size, tmp_path):
             for p in players if len(players) > 1 else ():
                 show_only(viewer, p)  # and each of them in view
                 time.sleep(0.6)
-                checks.append((p.entry.name, framing_problem(page, 0.0, 30)))
+                checks.append((p.entry.name, framing_problem(page, 0.0, 30, None)))
             show_only(viewer, None)
             for who, problem in checks:
                 if problem:

@@ -222,35 +222,17 @@ def mesh_colour_groups(
     return out
 
 
-def _envelope(entry: Entry, body: int, samples: int = 48) -> NDArray:
-    """(2, 3) box (file units) of every joint, end site and skinned vertex over the clip,
-    relative to the horizontal position of joint ``body`` (the one that carries the body) in
-    the same frame: the character's own extent, whatever its units."""
-    m = entry.motion
-    idx = np.unique(np.linspace(0, m.num_frames - 1, min(samples, m.num_frames)).round())
-    pts = []
-    for f in idx.astype(int):
-        p = m.posture(f)
-        frames = forward_kinematics(p)
-        here = np.concatenate([frames.positions, end_site_positions(p.skeleton, frames)])
-        ground = frames.positions[body] * [1.0, 0.0, 1.0]
-        rel = here - ground
-        pts.append(rel)
-        if entry.character is not None and entry.character.meshes and len(pts) % 6 == 1:
-            world = np.concatenate([frames.rotations, frames.positions[..., None]], axis=-1)
-            for sm in entry.character.meshes:
-                if sm.num_influences == 0:
-                    continue
-                v = linear_blend_skinning(
-                    bone_matrices(world, sm)[None],
-                    sm.bone_indices,
-                    sm.bone_weights,
-                    sm.mesh.vertices,
-                )[0]
-                pts.append(v[:: max(1, len(v) // 2000)] - ground)
-    allp = np.concatenate(pts)
-    allp = allp[np.all(np.isfinite(allp), axis=1)]
-    return np.stack([allp.min(axis=0), allp.max(axis=0)])
+def _body_points(joints: NDArray, ends: NDArray, skins: list[NDArray]) -> NDArray:
+    """The points that show where a drawn character is: joints, end sites and (a subsample
+    of) its skin, leaving out mesh parts far beyond the bones (a ground plane, a prop)."""
+    bones = np.concatenate([joints, ends]) if len(ends) else joints
+    if not skins:
+        return bones
+    lo, hi = bones.min(axis=0), bones.max(axis=0)
+    pad = 0.5 * float((hi - lo).max())
+    v = np.concatenate([sk[:: max(1, len(sk) // 1500)] for sk in skins])
+    v = v[np.all((v >= lo - pad) & (v <= hi + pad), axis=1)]
+    return np.concatenate([bones, v])
 
 
 class MeshNode:
@@ -339,7 +321,7 @@ class CharacterView:
         self.frames: SegmentFrames | None = None
         self.bones_h = self.joints_h = None
         self.meshes: list = []
-        self._envelope: NDArray | None = None
+        self.points = np.zeros((0, 3))
         self._skeleton_shown = False
         self._mesh_shown = False
         self.node = viewer.scene.add_frame(root, show_axes=False)  # parent of the drawing
@@ -392,11 +374,12 @@ class CharacterView:
         s, o = self.scale, self.offset
         pos = frames.positions * s + o
         self.positions = pos
+        sk = posture.skeleton
+        es = end_site_positions(sk, frames) * s + o if sk.num_end_sites else np.zeros((0, 3))
+        skins = []
         if self.bones_h is not None and self._skeleton_shown:
-            sk = posture.skeleton
             segs = np.stack([pos[self.links[:, 0]], pos[self.links[:, 1]]], axis=1)
             if sk.num_end_sites:
-                es = end_site_positions(sk, frames) * s + o
                 segs = np.concatenate([segs, np.stack([pos[sk.end_site_parents], es], axis=1)])
             if len(segs):
                 self.bones_h.points = segs.astype(np.float32)
@@ -407,21 +390,9 @@ class CharacterView:
                 bones = bone_matrices(world, sm)[None]
                 v = linear_blend_skinning(bones, sm.bone_indices, sm.bone_weights, sm.mesh.vertices)
                 h.set_vertices(v[0] * s + o)
+                skins.append(v[0] * s + o)
+        self.points = _body_points(pos, es, skins)
         return frames
-
-    def envelope(self) -> NDArray:
-        """(8, 3) corners of the character's box around where it is now (display units)."""
-        if self._envelope is None:
-            self._envelope = _envelope(self.entry, self.body)
-        lo, hi = self._envelope * self.scale
-        here = (self.positions[self.body] if self.frames is not None else self.offset) * [
-            1.0,
-            0.0,
-            1.0,
-        ]
-        base = here + self.offset * [0.0, 1.0, 0.0]
-        corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
-        return base + lo + corners * (hi - lo)
 
     def remove(self) -> None:
         """Remove the skeleton nodes; the pooled mesh nodes are hidden (see
@@ -716,10 +687,12 @@ class App:
         return out
 
     def framing_points(self) -> NDArray | None:
-        """Points (display units) the camera keeps in view, or None."""
+        """Points (display units) the camera keeps in view, or None. The default: every
+        player's joints, end sites and skin as drawn now (the camera eases, see
+        :class:`animkit.framing.Follower`)."""
         if not self.players:
             return None
-        return np.concatenate([p.view.envelope() for p in self.players])
+        return np.concatenate([p.view.points for p in self.players])
 
     def pickable(self) -> list[CharacterView]:
         """The drawings whose joints can be clicked."""

@@ -80,7 +80,7 @@ class SkinningApp(App):
         start = entry.motion.root_positions[0] * s * [1.0, 0.0, 1.0]
         self.items = []
         self.pts = None
-        self.box = None
+        self.points = []
         for label, method, dx in (("LBS", "lbs", -0.6), ("DQS", "dqs", 0.6)):
             offset = np.array([dx, 0.0, 0.0]) - start
             meshes = []
@@ -201,25 +201,19 @@ class SkinningApp(App):
                 pose.skeleton, rot, pose.root_position, pose.translations, pose.scales
             )
         s = entry.display_scale
+        self.points = []
         for method, offset, meshes in self.items:
             fn = linear_blend_skinning if method == "lbs" else dual_quaternion_skinning
             for h, sm, bones in zip(meshes, char.meshes, char.bone_matrices(pose), strict=True):
                 v = fn(bones, sm.bone_indices, sm.bone_weights, sm.mesh.vertices) * s + offset
                 h.vertices = v.astype(np.float32)
-                lo, hi = v.min(axis=0), v.max(axis=0)
-                if self.box is not None:
-                    lo, hi = np.minimum(lo, self.box[0]), np.maximum(hi, self.box[1])
-                self.box = (lo, hi)
+                self.points.append(v[:: max(1, len(v) // 1500)])
                 if self.pts is not None and method == "lbs" and sm is char.meshes[0]:
                     self.pts.points = v[self.weighted].astype(np.float32)
 
     def framing_points(self):
-        """The corners of the box the skins have filled since the app started."""
-        if self.box is None:
-            return None
-        lo, hi = self.box
-        c = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
-        return lo + c * (hi - lo)
+        """Both skins as drawn now."""
+        return np.concatenate(self.points) if self.points else None
 
 
 APP = SkinningApp

@@ -59,9 +59,8 @@ def main(argv=None) -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    viewer = Viewer(Library([]), port=port, test_mode=True)
+    viewer = Viewer(Library([]), port=port, test_mode=True, threaded=False)
     try:
-        viewer.timeline.playing = False
         entry = Entry("geno", [clip], char, height=170.0)
         view = CharacterView(viewer, "/bench", entry)
         times = []

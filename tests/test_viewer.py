@@ -532,3 +532,20 @@ def test_mesh_colours_from_the_material():
     assert mesh_colour_groups(plain)[0][0] == (231, 231, 231)
     none = SimpleNamespace(faces=np.array(faces), uvs=None, material=None)
     assert mesh_colour_groups(none)[0][0] == BODY_RGB
+
+
+def test_timeline_shows_a_gltf_clips_key_times(make_viewer, shared_data):
+    """Key ticks where the file's keys are (oracle: the glTF clip's own key times)."""
+    import re
+
+    from animkit import load
+
+    fox = shared_data / "gltf/khronos_via_bevy/Fox.glb"
+    v = make_viewer([str(fox)])
+    v.tick(0.1)
+    clip = load(str(fox)).motions[0]
+    keys = np.asarray(clip.key_times) - clip.start_time
+    svg = v.strip.content
+    xs = np.array([float(x) for x in re.findall(r"class='key' x1='([\d.]+)'", svg)])
+    label_w, w = 70, 280 - 70 - 4
+    assert xs == pytest.approx(label_w + w * keys / keys.max(), abs=0.06)

@@ -49,7 +49,8 @@ class Entry:
         warnings: problems found while loading (shown in the page).
         height: body height in file units (for display scaling).
         current: index of the motion played.
-        keys: key times (seconds) of a keyframe source, for the timeline strip.
+        key_times: per motion, the key times (seconds from its start) of a keyframe source, for
+            the timeline strip (empty for sampled files).
         notes: what was done to show it (e.g. the up axis turned), for the page and terminal.
         uid: a number unique among the entries of one process (scene node names).
     """
@@ -60,9 +61,14 @@ class Entry:
     warnings: list[str] = field(default_factory=list)
     height: float = 1.0
     current: int = 0
-    keys: tuple[float, ...] = ()
+    key_times: list[tuple[float, ...]] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     uid: int = field(default_factory=lambda: next(_UIDS))
+
+    @property
+    def keys(self) -> tuple[float, ...]:
+        """Key times of the motion played (seconds from its start), or ()."""
+        return self.key_times[self.current] if self.current < len(self.key_times) else ()
 
     @property
     def motion(self) -> Motion:
@@ -76,6 +82,12 @@ class Entry:
     def display_scale(self) -> float:
         """Scale to show the body about 1.7 m tall (files use cm, dm, inches...)."""
         return 1.7 / self.height if self.height > 0 else 1.0
+
+
+def _keys(m: Motion | KeyframeMotion) -> tuple[float, ...]:
+    if isinstance(m, KeyframeMotion):
+        return tuple(float(k) - m.start_time for k in m.key_times)
+    return ()
 
 
 def _height(motion: Motion, character: Character | None) -> float:
@@ -160,14 +172,22 @@ def load_entry(path: str, name: str | None = None, up: str | None = "auto") -> E
                     name="rest",
                 )
             ]
-        return Entry(label, motions, obj, warned, _height(motions[0], obj), notes=notes)
+        keys = [_keys(m) for m in obj.motions]
+        return Entry(
+            label, motions, obj, warned, _height(motions[0], obj), key_times=keys, notes=notes
+        )
     if isinstance(obj, (Motion, KeyframeMotion)):
         m = _upright(_sampled(obj), up, notes)
         character = _builtin_body_for(m)
-        keys = ()
-        if isinstance(obj, KeyframeMotion):
-            keys = tuple(float(k) - obj.start_time for k in obj.key_times)
-        return Entry(label, [m], character, warned, _height(m, character), keys=keys, notes=notes)
+        return Entry(
+            label,
+            [m],
+            character,
+            warned,
+            _height(m, character),
+            key_times=[_keys(obj)],
+            notes=notes,
+        )
     raise AnimkitError(f"{path}: nothing to show in a {type(obj).__name__}")
 
 

@@ -97,14 +97,8 @@ class SkinningApp(App):
                         )
                     )
                 )
-            self.own(
-                scene.add_label(
-                    f"/app/skin_{method}_label",
-                    f"{label}: {entry.name}",
-                    position=tuple(np.array([dx, 1.95, 0.0])),
-                )
-            )
-            self.items.append((method, offset, meshes))
+            tag = self.own(scene.add_label(f"/app/skin_{method}_label", f"{label}: {entry.name}"))
+            self.items.append((method, offset, meshes, tag))
         self._make_weights()
         self.seek(t)
 
@@ -202,12 +196,19 @@ class SkinningApp(App):
             )
         s = entry.display_scale
         self.points = []
-        for method, offset, meshes in self.items:
+        for method, offset, meshes, tag in self.items:
             fn = linear_blend_skinning if method == "lbs" else dual_quaternion_skinning
             for h, sm, bones in zip(meshes, char.meshes, char.bone_matrices(pose), strict=True):
                 v = fn(bones, sm.bone_indices, sm.bone_weights, sm.mesh.vertices) * s + offset
                 h.vertices = v.astype(np.float32)
                 self.points.append(v[:: max(1, len(v) // 1500)])
+                if sm is char.meshes[0]:  # the label just above the head
+                    top = v.max(axis=0)
+                    tag.position = (
+                        float(v[:, 0].mean()),
+                        float(top[1]) + 0.08,
+                        float(v[:, 2].mean()),
+                    )
                 if self.pts is not None and method == "lbs" and sm is char.meshes[0]:
                     self.pts.points = v[self.weighted].astype(np.float32)
 

@@ -549,3 +549,13 @@ def test_timeline_shows_a_gltf_clips_key_times(make_viewer, shared_data):
     xs = np.array([float(x) for x in re.findall(r"class='key' x1='([\d.]+)'", svg)])
     label_w, w = 70, 280 - 70 - 4
     assert xs == pytest.approx(label_w + w * keys / keys.max(), abs=0.06)
+
+
+def test_apps_use_only_the_public_framework_api():
+    from pathlib import Path
+
+    import animkit.viewer.apps as apps
+
+    for path in Path(apps.__file__).parent.glob("*.py"):
+        text = path.read_text()
+        assert "viewer._" not in text and "._owned" not in text, path.name

@@ -8,34 +8,45 @@ elapsed time, keeps the camera on the characters and refreshes the readout and t
 Writing an app
 --------------
 An app is a subclass of :class:`App` in a module of :mod:`animkit.viewer.apps` that names it
-``APP`` (and sets ``ORDER`` for its place in the switcher). It uses only this public API:
+``APP`` (and sets ``ORDER`` for its place in the switcher). The viewer makes one instance per
+app and keeps it across switches, so the app owns its state in its attributes. Apps use only
+this public API (no ``viewer._x``):
 
-* Lifecycle (the course's *Start*): :meth:`App.start` builds the app's controls and scene nodes
-  (pass every handle to :meth:`App.own`, or use :meth:`App.add_player`, and they are removed
-  by :meth:`App.stop`). The app owns its state: keep it in attributes of the app.
+* Lifecycle (the course's *Start*): :meth:`App.start` builds the app's controls (inside the
+  "App controls" folder) and scene nodes; pass each handle to :meth:`App.own` (or make
+  characters with :meth:`App.add_player`) and :meth:`App.stop` removes them; :meth:`App.drop`
+  removes one now.
 * Time (*Animation(dt)*): :meth:`App.step` advances by ``dt`` seconds of playback time (already
   multiplied by the speed; only called while playing); :meth:`App.seek` jumps to a time (the
-  slider, the step buttons). Playback goes through :class:`animkit.action.Action`: the clip
-  owns the loop rule, and with root motion a looping walk carries on forward.
-  :meth:`App.add_player` makes a :class:`Player` (a drawn character driven by an Action), and
-  the default ``step``/``seek``/``clock``/``tracks``/``framing_points`` use the app's players;
-  override :meth:`App.update` to draw more after the players are posed.
+  slider, the step buttons, keys N/P). Playback goes through :class:`animkit.action.Action`:
+  the clip owns the loop rule (period = its duration) and, with root motion
+  (:attr:`Viewer.root_motion`, the "Root motion" box), a looping walk carries on forward.
+  :meth:`App.add_player` makes a :class:`Player` (a :class:`CharacterView` driven by an Action;
+  ``Player.edit`` may change each posture before it is drawn), and the default ``step``,
+  ``seek``, ``clock``, ``tracks`` and ``framing_points`` use the app's players; override
+  :meth:`App.update` to draw more after the players are posed.
 * Input: :attr:`App.keys` (``{"J": "what it does"}``) become hotkeys routed to
-  :meth:`App.on_key` (*Keyboard*); clicks in the scene reach :meth:`App.on_click` (*MouseClick*)
-  with a :class:`Click` that carries the ray and the picked joint (ray against the drawn joint
-  spheres, :func:`pick_joint`); :meth:`Viewer.add_gizmo` shows a transform gizmo whose drags call
-  back with the new pose (*MouseDrag*).
+  :meth:`App.on_key` (*Keyboard*; the viewer keeps M, S, W, N, P, R); clicks in the scene (viser's
+  scene click events) reach :meth:`App.on_click` (*MouseClick*) as a :class:`Click` with the
+  ray and the joint it picked (ray against the drawn joint spheres of :meth:`App.pickable`,
+  :func:`pick_joint`); :meth:`Viewer.add_gizmo` shows a transform gizmo (viser transform
+  controls) whose drags call back with the new pose and phase (*MouseDrag*).
 * Scene changes are incremental: :meth:`App.entries_changed` gets the added and removed entries
-  (the default restarts the app, keeping its time), :meth:`App.display_changed` the display
-  toggles. Only :meth:`Viewer.switch_app` starts and stops apps.
+  (the default restarts the app at the same time; the playback app adds or removes just those
+  characters), :meth:`App.display_changed` the display toggles, :meth:`App.loop_changed` and
+  :meth:`App.root_motion_changed` the play options. Only :meth:`Viewer.switch_app` starts and
+  stops apps.
 * Timeline: :meth:`App.tracks` returns :class:`Track` rows (a clip's span, key times, blend
-  windows, its current time) drawn as an SVG strip in the page.
-* Camera: :meth:`App.framing_points` returns the points to keep in view (display units); the
-  viewer frames them with :func:`animkit.framing.frame_points` in every tab, from the tab's own
-  canvas size, at start, after app switches and file changes, and while following.
+  windows, its current time), drawn as an SVG strip (:func:`timeline_svg`) in the page.
+* Camera: :meth:`App.framing_points` returns the points to keep in view (display metres); in
+  every tab the viewer frames them with :class:`animkit.framing.Follower` from the tab's own
+  canvas size and field of view: at connection, after app switches and file changes (back to
+  the default view direction), and while "Camera follows" is on (keeping the tab's direction,
+  so the user may orbit). The GUI panel is docked at the right edge: the canvas is inset by
+  it, so all of the canvas the camera frames is uncovered.
 
-GUI calls that rebuild controls go through :meth:`Viewer.later` (the loop thread), so they never
-interleave with a frame update. An exception in an app is printed, recorded in
+GUI callbacks that rebuild controls go through :meth:`Viewer.later` (the loop thread), so they
+never interleave with a frame update. An exception in an app is printed, kept in
 :attr:`Viewer.errors` and shown in the page; the server keeps serving.
 """
 
@@ -574,6 +585,11 @@ class App:
         self._owned.append(handle)
         return handle
 
+    def drop(self, handle) -> None:
+        """Remove an owned handle now."""
+        self._owned.remove(handle)
+        handle.remove()
+
     def start(self) -> None:
         """Build controls and scene nodes."""
 
@@ -599,9 +615,8 @@ class App:
         return player
 
     def remove_player(self, player: Player) -> None:
-        player.remove()
         self.players.remove(player)
-        self._owned.remove(player)
+        self.drop(player)
 
     # time
     def step(self, dt: float) -> None:

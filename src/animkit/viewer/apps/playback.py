@@ -56,8 +56,7 @@ class PlaybackApp(App):
                 self.viewer.gui.add_markdown("*Nothing loaded: add a file in Files.*")
             )
         elif n and self.empty is not None:
-            self.empty.remove()
-            self._owned.remove(self.empty)
+            self.drop(self.empty)
             self.empty = None
 
     def _pick(self, player: Player, k: int) -> None:
@@ -72,8 +71,7 @@ class PlaybackApp(App):
                 self.remove_player(p)
             dd = self.clip_menus.pop(entry.uid, None)
             if dd is not None:
-                dd.remove()
-                self._owned.remove(dd)
+                self.drop(dd)
         for entry in added:
             self._add(entry).seek(t)
         self._layout()

@@ -104,8 +104,7 @@ class SkinningApp(App):
 
     def _make_weights(self) -> None:
         if self.pts is not None:
-            self.pts.remove()
-            self._owned.remove(self.pts)
+            self.drop(self.pts)
             self.pts = None
         entry = self.entry
         if not (self.show_weights and self.bone_name in entry.skeleton.names):

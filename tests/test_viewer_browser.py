@@ -305,3 +305,36 @@ def test_keyboard_shortcuts(browser, viewer):
     page.keyboard.press("s")
     assert wait_for(lambda: readout(page)[2] == "playing")
     page.close()
+
+
+def test_clicking_a_joint_picks_it(browser, viewer):
+    """A real click on a joint in the forward kinematics app picks it and shows the gizmo
+    (the joint's pixel from the tab's own camera, OpenCV convention as viser reports it)."""
+    from scipy.spatial.transform import Rotation
+
+    page = open_page(browser, viewer)
+    page.add_style_tag(content=HIDE_NOTICE)
+    pick_app(page, viewer, "Forward kinematics")
+    viewer.later(viewer.set_playing, False, delay=0.0)
+    assert wait_for(lambda: not viewer.playing)
+    time.sleep(2.0)  # the camera settles (no follow while paused: nothing moves)
+    client = max(viewer.server.get_clients().values(), key=lambda c: c.client_id)
+    cam = client.camera
+    view = viewer.app.players[0].view
+    j = view.entry.skeleton.names.index(
+        next(n for n in view.entry.skeleton.names if "head" in n.lower())
+    )
+    w, x, y, z = cam.wxyz
+    rot = Rotation.from_quat([x, y, z, w])  # camera -> world
+    p = rot.inv().apply(view.positions[j] - np.asarray(cam.position))
+    f = cam.image_height / 2 / np.tan(cam.fov / 2)
+    u = cam.image_width / 2 + f * p[0] / p[2]
+    v = cam.image_height / 2 + f * p[1] / p[2]
+    box = page.locator("canvas[data-engine]").first.bounding_box()
+    scale = box["width"] / cam.image_width
+    page.mouse.click(box["x"] + u * scale, box["y"] + v * scale)
+    assert wait_for(lambda: viewer.app.picked is not None, timeout=15), "no joint picked"
+    assert viewer.app.picked[1] == j
+    assert wait_for(lambda: "Picked" in page.inner_text("body"))
+    viewer.later(viewer.set_playing, True, delay=0.0)
+    page.close()

@@ -12,7 +12,8 @@ class PlaybackApp(App):
     name = "Motion playback"
     help = (
         "Plays every loaded motion (BVH, ASF/AMC, glTF) side by side; each clip loops at its "
-        "own duration and walks carry on forward (root motion). Use the timeline to pause "
+        "own duration. With *Root motion* (on for a single file) a walk carries on forward at "
+        "each loop and the camera follows. Use the timeline to pause "
         "(**S**), step (**N**/**P**), switch speed 1.0 / 0.1 (**W**) or scrub. Pick a clip for "
         "files with several animations below. Add files in *Files*; **M** switches app."
     )

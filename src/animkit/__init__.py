@@ -11,8 +11,9 @@ leading dimensions.
 
 from __future__ import annotations
 
-from . import body, editing, rotations, trajectory
+from . import blending, body, contacts, editing, interpolation, rotations, trajectory
 from .action import Action
+from .blending import BlendSpace, blend_motions
 from .clip import Clip, PoseArrays
 from .errors import (
     AnimkitError,
@@ -22,7 +23,7 @@ from .errors import (
     RotationError,
     SkeletonError,
 )
-from .io import load, save
+from .io import load, load_motion, save
 from .kinematics import SegmentFrames, forward_kinematics
 from .motion import KeyframeMotion, Motion, Posture, Track
 from .skeleton import EndSite, Joint, Segment, Skeleton
@@ -34,6 +35,7 @@ __all__ = [
     "Action",
     "AnimkitError",
     "AnimkitWarning",
+    "BlendSpace",
     "Clip",
     "EndSite",
     "Joint",
@@ -50,10 +52,15 @@ __all__ = [
     "Skeleton",
     "SkeletonError",
     "Track",
+    "blend_motions",
+    "blending",
     "body",
+    "contacts",
     "editing",
     "forward_kinematics",
+    "interpolation",
     "load",
+    "load_motion",
     "rotations",
     "save",
     "trajectory",

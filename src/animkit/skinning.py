@@ -13,9 +13,10 @@ Skinning a vertex ``v`` with influences ``(b_k, w_k)`` in a posture with world j
     LBS:  v' = sum_k w_k M_{b_k} v                    (linear blend skinning)
     DQS:  v' = DQ(normalize(sum_k +-w_k dq(M_{b_k}))) v    (dual quaternions, rigid part)
 
-The batched functions take bone matrices for any number of frames. One frame (or a few) runs a
-compiled loop; many frames run as one matrix product (:func:`lbs_batch`): the weights times
-the per-frame bone matrices, which BLAS does at a few ns per vertex-frame.
+The batched functions take bone matrices for any number of frames and run a compiled loop over
+all of them in one call (a whole clip: ``(F, B, 3, 4)`` bones give ``(F, V, 3)`` vertices).
+:func:`lbs_batch` is the alternative formulation as one dense matrix product (the weights times
+the per-frame bone matrices), used for float32 output.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels, kinematics
+from ._arrays import frozen
 from .errors import AnimkitError, AnimkitWarning, MotionError
 from .motion import KeyframeMotion, Motion, Posture
 from .rotations import matrix_to_quat, quat_conjugate, quat_mul
@@ -47,12 +49,13 @@ __all__ = [
     "lbs_batch",
     "lbs_batch_planar",
     "linear_blend_skinning",
+    "match_joint_names",
     "normalize_weights",
     "vertex_normals",
 ]
 
 Method = Literal["lbs", "dqs"]
-_BATCH_FRAMES = 8  # from this many frames on, LBS runs as one matrix product
+_BATCH_FRAMES = 8  # from this many frames on, float32 LBS runs as one matrix product
 
 
 class SkinningError(AnimkitError, ValueError):
@@ -60,16 +63,8 @@ class SkinningError(AnimkitError, ValueError):
 
 
 def _ro(a: ArrayLike, dtype, shape_tail: tuple[int, ...] | None, what: str) -> NDArray:
-    arr = np.array(a, dtype=dtype, copy=True)
-    if shape_tail is not None and (arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail):
-        raise SkinningError(
-            f"{what} must have shape (n, {', '.join(map(str, shape_tail))}), got {arr.shape}"
-        )
-    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr))[0]
-        raise SkinningError(f"{what} has a non-finite value at {tuple(int(i) for i in bad)}")
-    arr.setflags(write=False)
-    return arr
+    shape = None if shape_tail is None else (None, *shape_tail)
+    return frozen(a, shape, what, dtype=dtype, error=SkinningError)
 
 
 def vertex_normals(vertices: ArrayLike, faces: ArrayLike) -> NDArray[np.float64]:
@@ -413,15 +408,22 @@ def linear_blend_skinning(
         bone_indices, bone_weights: ``(V, K)`` influences (weights summing to 1).
         vertices: ``(V, 3)`` bind-space positions.
         normals: optional ``(V, 3)`` bind-space normals; returned skinned and normalised.
-        dtype: ``np.float64``, or ``np.float32`` for the many-frame matrix-product path (about
-            4x faster there, 1e-7 relative precision).
+        dtype: ``np.float64`` (the compiled loop, all frames in one call), or ``np.float32``
+            for the matrix-product path from 8 frames on (:func:`lbs_batch`; 1e-7 relative
+            precision; faster than the loop only without normals and for few bones).
     Returns:
         ``(..., V, 3)`` positions, and normals when given.
+
+    The compiled loop costs ``K`` blended bone matrices per vertex-frame; the matrix product
+    costs all ``B`` bones (a dense ``(3F, 4B) @ (4B, V)``), so for real rigs (``B`` of 20 or
+    more, ``K`` = 4) the loop is 2-4 times faster in float64, and does not compete with other
+    processes for BLAS threads (29 frames x 17,336 vertices with normals, 2 shared cores: 63 ms
+    as a float64 matrix product, 10 ms in the loop, DQS 18 ms).
     """
     b = np.asarray(bones, dtype=np.float64)[..., :3, :]
     flat, lead = _flat(b)
     idx, w, v = _influences(bone_indices, bone_weights, vertices)
-    if flat.shape[0] >= _BATCH_FRAMES:
+    if np.dtype(dtype) != np.float64 and flat.shape[0] >= _BATCH_FRAMES:
         out = lbs_batch(flat, idx, w, v, normals, dtype=dtype)
         if normals is None:
             return out.reshape(*lead, len(v), 3)
@@ -537,6 +539,62 @@ def dual_quaternion_skinning(
 
 
 # ------------------------------------------------------------------------------ character
+
+
+def _some(names: Sequence[str], n: int = 6) -> str:
+    names = list(names)
+    return ", ".join(names[:n]) + (f" and {len(names) - n} more" if len(names) > n else "")
+
+
+def _name_keys(names: Sequence[str]) -> list[str]:
+    """Comparison keys of joint names: the part after the last ``:`` or ``|`` (a namespace),
+    lower case, letters and digits only, without a prefix that every name of the skeleton
+    shares (3 characters or more)."""
+    import re
+
+    keys = [re.sub(r"[^0-9a-z]", "", re.split(r"[:|]", str(n))[-1].lower()) for n in names]
+    if len(keys) >= 3:
+        short = min(keys, key=len)
+        size = next(
+            (i for i in range(len(short)) if any(k[i] != short[i] for k in keys)), len(short)
+        )
+        common = short[:size]
+        stripped = [k[len(common) :] for k in keys]
+        if len(common) >= 3 and all(stripped) and len(set(stripped)) == len(set(keys)):
+            keys = stripped
+    return keys
+
+
+def match_joint_names(source: Sequence[str], target: Sequence[str]) -> NDArray[np.int64]:
+    """``(len(target),)`` index of the source joint each target joint follows, ``-1`` for
+    none: the same name, else the same :func:`_name_keys` key (case, namespace prefixes such
+    as ``mixamorig:``, separators and a prefix shared by all of a skeleton's names ignored).
+    A key that two joints of one skeleton share is not used. Each source joint is used once.
+    """
+    exact = {n: i for i, n in enumerate(source)}
+    out = np.full(len(target), -1, dtype=np.int64)
+    used: set[int] = set()
+    for j, n in enumerate(target):
+        if n in exact:
+            out[j] = exact[n]
+            used.add(exact[n])
+    sk = _name_keys(source)
+    tk = _name_keys(target)
+    by_key: dict[str, int] = {}
+    dup: set[str] = set()
+    for i, k in enumerate(sk):
+        if k in by_key:
+            dup.add(k)
+        by_key[k] = i
+    tdup = {k for k in tk if tk.count(k) > 1}
+    for j, k in enumerate(tk):
+        if out[j] >= 0 or k in dup or k in tdup or k not in by_key:
+            continue
+        i = by_key[k]
+        if i not in used:
+            out[j] = i
+            used.add(i)
+    return out
 
 
 class Character:
@@ -671,25 +729,38 @@ class Character:
     ) -> Motion:
         """Play ``motion`` (of another skeleton with matching joint names) on this character.
 
-        Joints are matched by name (``mapping`` renames the motion's joints first; names are
-        also matched case-insensitively). Each matched joint takes the motion's world-space
-        rotation *relative to the motion skeleton's rest pose*, applied to this character's rest
-        pose, so the two skeletons may have different local axes as long as their rest poses
-        agree (both T-poses, say). The first matched joint (the hips) follows the motion's root
-        path, scaled by the ratio of the matched bones' lengths. Unmatched joints keep the rest
-        posture.
+        Joints are matched by name (``mapping`` renames the motion's joints first): exactly,
+        else ignoring case, namespace prefixes (``mixamorig:Hips``, ``Armature|Hips``),
+        separators (``left_hand`` = ``LeftHand``) and a prefix all of a skeleton's names share
+        (``Bip01 ``, ``mixamorig_``). Each matched joint takes the motion's world-space
+        rotation *relative to the motion skeleton's rest pose*, applied to this character's
+        rest pose, so the two skeletons may have different local axes as long as their rest
+        poses agree (both T-poses, say). The first matched joint (the hips) follows the
+        motion's root path, scaled by the ratio of the matched bones' lengths. Unmatched joints
+        keep the rest posture, with an :class:`AnimkitWarning` naming them.
+
+        Raises:
+            MotionError: no joint name matches (the motion would play as a frozen rest pose).
         """
         src = motion.skeleton
         dst = self._skeleton
-        names = {(mapping or {}).get(n, n): i for i, n in enumerate(src.names)}
-        lower = {k.lower(): v for k, v in names.items()}
-        match = np.array(
-            [names.get(n, lower.get(n.lower(), -1)) for n in dst.names], dtype=np.int64
-        )
+        src_names = [(mapping or {}).get(n, n) for n in src.names]
+        match = match_joint_names(src_names, dst.names)
         matched = np.nonzero(match >= 0)[0]
         if matched.size == 0:
             raise MotionError(
-                "bind(): the motion's skeleton has no joint names in common with the character"
+                "bind(): no joint of the character matches a joint of the motion by name "
+                f"(character: {_some(dst.names)}; motion: {_some(src_names)}); "
+                "pass mapping={motion joint: character joint}"
+            )
+        unmatched = [dst.names[j] for j in np.nonzero(match < 0)[0]]
+        if unmatched:
+            warnings.warn(
+                f"bind(): {len(unmatched)} of {len(dst)} joints of the character have no "
+                f"joint of the same name in motion {motion.name!r} and keep their rest pose: "
+                f"{_some(unmatched, 12)}",
+                AnimkitWarning,
+                stacklevel=2,
             )
         f = motion.num_frames
         src_world = kinematics.forward_kinematics(motion).quaternions  # (F, Js, 4)
@@ -698,18 +769,17 @@ class Character:
         rest_frames = kinematics.forward_kinematics(self._rest)
         dst_rest = rest_frames.quaternions  # (J, 4) rotation part of the rest world frames
         world = np.broadcast_to(dst_rest, (f, len(dst), 4)).copy()
-        local = np.broadcast_to(self._rest.rotations, (f, len(dst), 4)).copy()
+        rest_local = self._rest.rotations
         ident = np.array([1.0, 0.0, 0.0, 0.0])
-        for j in range(len(dst)):
+        for j in range(len(dst)):  # world orientations, parents first
             p = dst.parents[j]
-            parent_world = world[:, p] if p >= 0 else ident
             if match[j] >= 0:
                 s = match[j]
                 delta = quat_mul(src_world[:, s], quat_conjugate(src_rest[s]))
                 world[:, j] = quat_mul(delta, dst_rest[j])
-                local[:, j] = quat_mul(quat_conjugate(parent_world), world[:, j])
-            else:
-                world[:, j] = quat_mul(parent_world, local[:, j])
+            else:  # unmatched: the rest local rotation under the (moving) parent
+                world[:, j] = quat_mul(world[:, p] if p >= 0 else ident, rest_local[j])
+        local = kinematics.local_rotations(dst, world)  # inverse FK
 
         # Root path: the hips go where the source's hips go (both worlds stand on y = 0),
         # scaled by the ratio of the hip heights above the feet in the two rest poses.

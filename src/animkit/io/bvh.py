@@ -22,8 +22,9 @@ the file, the line and what was expected (:class:`~animkit.errors.ParseError`).
 
 Writing keeps joint names, channel layouts and orders, end sites and the frame time. When a
 motion was read from a BVH file and is unchanged, the written Euler angles are the file's own
-(so read -> write -> read reproduces every channel value); otherwise each joint's angles are
-the canonical decomposition made continuous over time. Writes are atomic.
+(so read -> write -> read reproduces every channel value); otherwise each frame's angles are
+the Euler triple nearest the previous frame's (:func:`continuous_euler`: both Euler branches
+and 360-degree turns), so curve editors see smooth curves. Writes are atomic.
 """
 
 from __future__ import annotations
@@ -285,6 +286,7 @@ def _parse_hierarchy(text: str, path: str | None) -> list[_Node]:
 def _unique_names(nodes: list[_Node], path: str | None) -> list[str]:
     seen: dict[str, int] = {}
     out = []
+    renamed = []
     for node in nodes:
         name = node.name
         if name in seen:
@@ -293,16 +295,21 @@ def _unique_names(nodes: list[_Node], path: str | None) -> list[str]:
             while new in seen:
                 k += 1
                 new = f"{name}.{k:03d}"
-            warnings.warn(
-                f"{path or '<text>'}, line {node.line}: duplicate joint name {name!r} "
-                f"renamed to {new!r}",
-                AnimkitWarning,
-                stacklevel=4,
-            )
+            renamed.append(f"line {node.line}: {name!r} -> {new!r}")
             seen[name] = k + 1
             name = new
         seen[name] = seen.get(name, 1)
         out.append(name)
+    if renamed:  # one warning for all of them
+        count = (
+            f"{len(renamed)} duplicate joint names renamed"
+            if len(renamed) > 1
+            else ("duplicate joint name renamed")
+        )
+        shown = "; ".join(renamed[:3]) + (
+            f" and {len(renamed) - 3} more" if len(renamed) > 3 else ""
+        )
+        warnings.warn(f"{path or '<text>'}: {count} ({shown})", AnimkitWarning, stacklevel=4)
     return out
 
 
@@ -671,6 +678,42 @@ def _fits_axes(q: NDArray, rot_channels: tuple[str, ...]) -> bool:
     return bool(np.all(np.abs(ang[..., len(axes) :]) < 1e-9))
 
 
+def _wrap_pi(a: NDArray) -> NDArray:
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def continuous_euler(q: NDArray, order: str, switch_branches: bool = True) -> NDArray:
+    """``(F, 3)`` Euler angles in degrees of ``(F, 4)`` quaternions over time, each frame's
+    triple the one nearest the previous frame's.
+
+    Every rotation has two Euler triples, ``(a, b, c)`` and ``(a + 180, 180 - b, c + 180)``
+    (Tait-Bryan), each up to 360-degree turns. The canonical decomposition keeps ``b`` within
+    +-90 degrees, so a joint whose middle angle sweeps past 90 degrees jumps by 180 in the
+    other two; ``np.unwrap`` cannot see that. Here the branch switches where the other
+    triple is nearer the previous frame (both branches move by the same amounts, so the choice
+    is made for all frames at once), then the 360-degree turns are unwrapped.
+    ``switch_branches=False`` keeps the canonical branch (joints with fewer than 3 rotation
+    channels, whose missing angles must stay 0).
+    """
+    from ..rotations import euler_equivalent
+
+    a = quat_to_euler(q, order)
+    # Gimbal lock (middle angle at +-90 degrees, or 0/180 for proper Euler orders): only the
+    # sum or difference of the outer angles is defined and the canonical split puts it all in
+    # one of them. Take the split nearest the previous frame's instead.
+    mid = a[:, 1] if order[0] != order[2] else a[:, 1] - 0.5 * np.pi
+    locked = np.flatnonzero(np.abs(np.abs(mid) - 0.5 * np.pi) < 1e-6)
+    for f in locked[locked > 0]:
+        a[f] = quat_to_euler(q[f], order, near=a[f - 1])
+    if switch_branches and len(a) > 1:
+        b = euler_equivalent(a, order)
+        same = np.sum(_wrap_pi(a[1:] - a[:-1]) ** 2, axis=-1)
+        cross = np.sum(_wrap_pi(a[1:] - b[:-1]) ** 2, axis=-1)
+        branch = np.concatenate([[0], np.cumsum(cross < same)]) % 2 == 1
+        a = np.where(branch[:, None], b, a)
+    return np.rad2deg(np.unwrap(a, axis=0))
+
+
 def motion_to_channels(
     motion: Motion,
     layout: list[tuple[str, ...]] | None = None,
@@ -705,8 +748,7 @@ def motion_to_channels(
                 near[:, : len(axes)] = src.channel_values[:, rot_cols]
                 ang = quat_to_euler(motion.rotations[:, j], order, degrees=True, near=near)
             else:
-                ang = quat_to_euler(motion.rotations[:, j], order, degrees=True)
-                ang = np.rad2deg(np.unwrap(np.deg2rad(ang), axis=0))
+                ang = continuous_euler(motion.rotations[:, j], order, len(axes) == 3)
             values[:, rot_cols] = ang[:, : len(axes)]
         for k, c in enumerate(chans):
             if c.endswith("position"):
@@ -738,12 +780,90 @@ def _format_rows(values: NDArray, precision: int) -> str:
     return "".join(row % tuple(r) for r in np.where(values == 0, 0.0, values).tolist())
 
 
+def _without_scales(motion: Motion) -> Motion:
+    return Motion(
+        motion.skeleton,
+        motion.rotations,
+        motion.root_positions,
+        motion.frame_time,
+        translations=motion.translations,
+        name=motion.name,
+    )
+
+
+_SCALE_HINT = (
+    "BVH has no scale channels; write with drop_scales=True (animkit convert --drop-scales) "
+    "to leave them out"
+)
+
+
+def bake_constant_scales(motion: Motion) -> Motion:
+    """The motion without joint scales, with scales that are constant over the frames baked
+    into the offsets, end-site offsets and translations (each joint's offset times the product
+    of its ancestors' scales, per axis). The result has the same world joint and end-site
+    positions (checked; 1e-6 of the body's size).
+
+    Raises:
+        AnimkitError: the scales vary over time, or are non-uniform where rotations below them
+            would need a shear (not expressible as offsets); the message names
+            ``drop_scales`` / ``--drop-scales``.
+    """
+    sc = motion.scales
+    if sc is None:
+        return motion
+    sk = motion.skeleton
+    spread = np.abs(sc - sc[:1]).max(axis=(0, 2)) if len(sc) else np.zeros(len(sk))
+    if np.any(spread > 1e-6 * np.maximum(1.0, np.abs(sc).max(axis=(0, 2)))):
+        j = int(np.argmax(spread))
+        raise AnimkitError(
+            f"joint scales vary over time (joint {sk.names[j]!r}: from "
+            f"{sc[:, j].min():.4g} to {sc[:, j].max():.4g}); {_SCALE_HINT}"
+        )
+    s = sc[0] if len(sc) else np.ones((len(sk), 3))
+    cum = np.ones((len(sk), 3))
+    above = np.ones((len(sk), 3))  # product of the ancestors' scales
+    for j in range(len(sk)):
+        p = int(sk.parents[j])
+        if p >= 0:
+            above[j] = cum[p]
+        cum[j] = above[j] * s[j]
+    offsets = sk.offsets * above
+    end_sites = [
+        (n, int(p), o * cum[p])
+        for n, p, o in zip(sk.end_site_names, sk.end_site_parents, sk.end_site_offsets, strict=True)
+    ]
+    new_sk = sk._rebuild(offsets=offsets, end_sites=end_sites)
+    tr = None
+    if motion.translations is not None:
+        tr = np.array(motion.translations) * above[None]
+    baked = Motion(
+        new_sk,
+        motion.rotations,
+        motion.root_positions,
+        motion.frame_time,
+        translations=tr,
+        name=motion.name,
+    )
+    if motion.num_frames:
+        want = np.concatenate([motion.joint_positions(), motion.end_site_positions()], axis=1)
+        got = np.concatenate([baked.joint_positions(), baked.end_site_positions()], axis=1)
+        size = max(1e-12, float(np.ptp(want.reshape(-1, 3), axis=0).max()))
+        err = float(np.abs(got - want).max())
+        if err > 1e-6 * size:
+            raise AnimkitError(
+                "non-uniform joint scales with rotations below them cannot be baked into "
+                f"offsets (joints would move by up to {err:.3g}); {_SCALE_HINT}"
+            )
+    return baked
+
+
 def format_bvh(
     motion: Motion,
     *,
     rotation_order: str | None = None,
     position_mode: PositionMode | None = None,
     precision: int = 10,
+    drop_scales: bool = False,
 ) -> str:
     """BVH text for a motion.
 
@@ -755,6 +875,14 @@ def format_bvh(
             read with, else ``"replace"``).
         precision: significant digits of each channel column, relative to its largest
             value (fixed decimals per column, at most 12; trailing zeros are dropped).
+        drop_scales: write a motion with joint scales (glTF) as if it had none. By default
+            scales that are constant over the frames are baked into the offsets
+            (:func:`bake_constant_scales`) and scales that vary raise an error, as BVH has no
+            scale channels.
+
+    Raises:
+        AnimkitError: the motion's joint scales vary over time (or cannot be baked exactly);
+            the message names ``drop_scales`` and ``animkit convert --drop-scales``.
     """
     if rotation_order is not None:
         from ..rotations import check_order
@@ -762,11 +890,13 @@ def format_bvh(
         check_order(rotation_order)
         if rotation_order.upper()[0] == rotation_order.upper()[2]:
             raise ValueError("BVH needs a Tait-Bryan rotation order such as 'ZXY'")
-    if motion.scales is not None and not np.allclose(motion.scales, 1.0, atol=1e-4, rtol=0):
-        raise AnimkitError(
-            "BVH has no scale channels but this motion scales joints by up to "
-            f"{np.abs(motion.scales - 1).max():.3g}"
-        )
+    if motion.scales is not None:
+        if drop_scales:
+            motion = _without_scales(motion)
+        elif np.allclose(motion.scales, 1.0, atol=1e-4, rtol=0):
+            motion = _without_scales(motion)
+        else:
+            motion = bake_constant_scales(motion)
     sk = motion.skeleton
     layout = _layout_for_writing(motion, rotation_order)
     layout, values = motion_to_channels(motion, layout, position_mode)
@@ -813,15 +943,28 @@ def write_bvh(
     rotation_order: str | None = None,
     position_mode: PositionMode | None = None,
     precision: int = 10,
+    drop_scales: bool = False,
 ) -> None:
-    """Write ``motion`` to ``path`` as BVH (atomically); see :func:`format_bvh`."""
+    """Write ``motion`` to ``path`` as BVH (atomically); see :func:`format_bvh` (constant
+    joint scales are baked into the offsets; ``drop_scales=True`` writes varying ones as if
+    there were none)."""
     if not isinstance(motion, Motion):
         raise TypeError(f"write_bvh needs a Motion, got {type(motion).__name__}")
     text = format_bvh(
-        motion, rotation_order=rotation_order, position_mode=position_mode, precision=precision
+        motion,
+        rotation_order=rotation_order,
+        position_mode=position_mode,
+        precision=precision,
+        drop_scales=drop_scales,
     )
     atomic_write_text(path, text)
 
 
 # Re-exported for users who build channel data by hand.
-__all__ += ["channel_layout", "channels_to_arrays", "motion_to_channels"]
+__all__ += [
+    "bake_constant_scales",
+    "channel_layout",
+    "channels_to_arrays",
+    "continuous_euler",
+    "motion_to_channels",
+]

@@ -199,12 +199,13 @@ def test_character_framed_in_every_app(browser, viewer, size, tmp_path):
         if viewer.app.name != name:
             pick_app(page, viewer, name)
         viewer.later(viewer.set_playing, True, delay=0.0)
-        time.sleep(1.0)  # the switch, then a frame or two of software WebGL
+        time.sleep(1.5)  # the switch, then a frame or two of software WebGL
         for k in range(5):
             if k:
                 time.sleep(2.4)  # of playback
             viewer.later(viewer.set_playing, False, delay=0.0)
             assert wait_for(lambda: not viewer.playing)
+            time.sleep(0.4)  # the paused frame reaches the canvas
             players = list(viewer.app.players)
             checks = [(None, framing_problem(page))]  # together: in view and large enough
             for p in players if len(players) > 1 else ():

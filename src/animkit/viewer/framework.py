@@ -94,6 +94,10 @@ VIEW_DIRECTION = np.array([2.6, 0.7, 4.2]) / np.linalg.norm([2.6, 0.7, 4.2])  # 
 UP = np.array([0.0, 1.0, 0.0])
 FOV_Y_DEG = 50.0  # the tabs' vertical field of view
 FOV_Y = np.deg2rad(FOV_Y_DEG)
+#: where in the (uncovered) canvas the characters go: the Follower lets points reach the edge of
+#: this rectangle before it moves at once, so it keeps a border for what is drawn around the
+#: points (joint spheres, axes, line widths)
+VIEWPORT = (0.04, 0.04, 0.96, 0.96)
 
 
 # ---------------------------------------------------------------------- timeline strip
@@ -1265,7 +1269,12 @@ class Viewer:
             return
         if reset and client is None:
             eye, target = frame_points(
-                points, fov_y=FOV_Y_DEG, aspect=4 / 3, direction=-VIEW_DIRECTION, up=UP
+                points,
+                fov_y=FOV_Y_DEG,
+                aspect=4 / 3,
+                direction=-VIEW_DIRECTION,
+                up=UP,
+                viewport=VIEWPORT,
             )  # what a tab shows before it has told its canvas size
             self.server.initial_camera.position = tuple(eye)
             self.server.initial_camera.look_at = tuple(target)
@@ -1277,7 +1286,11 @@ class Viewer:
             follower = self._followers.get(c.client_id)
             if follower is None:
                 follower = Follower(
-                    fov_y=np.rad2deg(cam.fov), aspect=cam.aspect, direction=-VIEW_DIRECTION, up=UP
+                    fov_y=np.rad2deg(cam.fov),
+                    aspect=cam.aspect,
+                    direction=-VIEW_DIRECTION,
+                    up=UP,
+                    viewport=VIEWPORT,
                 )
                 self._followers[c.client_id] = follower
             follower.fov_y = float(np.rad2deg(cam.fov))

@@ -119,6 +119,18 @@ class ForwardKinematicsApp(App):
             self.gizmo.set_pose(p.view.positions[j], p.view.frames.quaternions[j])
             self.label.position = tuple(p.view.positions[j] + [0.0, 0.08, 0.0])
 
+    def framing_points(self):
+        """The joints, end sites and skin, and the tips of the drawn axes."""
+        base = super().framing_points()
+        if base is None:
+            return None
+        tips = [
+            p.view.positions[:, None] + np.eye(3)[None] * self.axes_length * sign
+            for p in self.players
+            for sign in (1.0, -1.0)
+        ]
+        return np.concatenate([base, *(t.reshape(-1, 3) for t in tips)])
+
     # input
     def on_click(self, click: Click) -> None:
         if click.view is None:

@@ -77,9 +77,12 @@ __all__ = [
     "CharacterView",
     "Click",
     "Gizmo",
+    "MeshNode",
     "Player",
     "Track",
     "Viewer",
+    "linear_to_srgb",
+    "mesh_colour_groups",
     "pick_joint",
     "timeline_svg",
 ]

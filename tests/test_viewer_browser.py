@@ -134,7 +134,7 @@ def character_pixels(page) -> int:
 
 
 def framing_problem(
-    page, min_span: float = 0.25, min_pixels: int = 200, centred: float | None = 0.12
+    page, min_span: float = 0.25, min_pixels: int = 200, centred: float | None = 0.1
 ) -> str | None:
     """None when the character pixels lie inside the uncovered canvas (not touching its
     edges), span at least ``min_span`` of its height and (unless ``centred`` is None) have
@@ -142,6 +142,7 @@ def framing_problem(
     img, (x0, y0, x1, y1) = canvas_image(page)
     mask = character_mask(img)
     mask[:, :x0] = mask[:, x1:] = False  # a panel over the canvas: its pixels are not the scene
+    mask[-100:, x0 : x0 + 100] = False  # viser's orientation axes in the bottom-left corner
     ys, xs = np.nonzero(mask)
     if len(xs) < min_pixels:
         return f"only {len(xs)} character pixels"
@@ -178,6 +179,28 @@ def show_only(viewer, keep):
                 h.visible = on and p.view._mesh_shown
 
 
+def settle(viewer, timeout=4.0):
+    """Wait until no tab's camera has moved for 0.3 s (the follow camera eases), then for the
+    canvas to show it."""
+
+    def pose():
+        return np.concatenate(
+            [
+                np.r_[c.camera.position, c.camera.look_at]
+                for c in viewer.server.get_clients().values()
+            ]
+        )
+
+    end = time.time() + timeout
+    last, since = pose(), time.time()
+    while time.time() < end and time.time() - since < 0.3:
+        time.sleep(0.05)
+        now = pose()
+        if now.shape != last.shape or np.abs(now - last).max() > 1e-4:
+            last, since = now, time.time()
+    time.sleep(0.3)
+
+
 def pick_app(page, viewer, name):
     page.get_by_role("combobox", name="App", exact=True).click()  # viser's (Mantine) select
     page.get_by_role("option", name=name, exact=True).click()
@@ -187,8 +210,9 @@ def pick_app(page, viewer, name):
 @pytest.mark.parametrize("size", [(1400, 900), (1280, 720)])
 def test_character_framed_in_every_app(browser, viewer, size, tmp_path):
     """In every app, at five moments over 10 s of playback (from the first frame after the
-    switch), the character lies inside the canvas part no panel covers and spans at least a
-    quarter of its height; the camera is never set by the test."""
+    switch), the characters lie inside the canvas part no panel covers (each of them, shown
+    alone) and span at least a quarter of its height; once the camera has settled, their box is
+    centred in that part (within 10% of its size). The camera is never set by the test."""
     page = browser.new_page(viewport={"width": size[0], "height": size[1]})
     page.goto(viewer.url)
     page.wait_for_selector("canvas[data-engine]", timeout=60_000)
@@ -207,7 +231,10 @@ def test_character_framed_in_every_app(browser, viewer, size, tmp_path):
             assert wait_for(lambda: not viewer.playing)
             time.sleep(0.4)  # the paused frame reaches the canvas
             players = list(viewer.app.players)
-            checks = [(None, framing_problem(page))]  # together: in view and large enough
+            # as played: together in view and large enough
+            checks = [(None, framing_problem(page, centred=None))]
+            settle(viewer)  # and once the camera has eased to where it goes: centred
+            checks.append(("all, settled", framing_problem(page, centred=0.1)))
             for p in players if len(players) > 1 else ():
                 show_only(viewer, p)  # and each of them in view
                 time.sleep(0.6)

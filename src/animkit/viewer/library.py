@@ -8,9 +8,13 @@ are ever read.
 
 from __future__ import annotations
 
+import itertools
 import os
+import re
+import shutil
 import tempfile
 import warnings
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,8 +23,9 @@ from ..errors import AnimkitError
 from ..motion import KeyframeMotion, Motion
 from ..skinning import Character
 
-__all__ = ["MAX_UPLOAD_BYTES", "READABLE", "Entry", "Library", "load_entry"]
+__all__ = ["MAX_UPLOAD_BYTES", "READABLE", "Entry", "Library", "group_warnings", "load_entry"]
 
+_UIDS = itertools.count()  # node-name suffixes only; no state depends on it
 READABLE = (".bvh", ".amc", ".asf", ".gltf", ".glb")
 MAX_UPLOAD_BYTES = 64 * 1024 * 1024
 
@@ -43,6 +48,11 @@ class Entry:
         character: the skinned character, or ``None`` for a bare skeleton.
         warnings: problems found while loading (shown in the page).
         height: body height in file units (for display scaling).
+        current: index of the motion played.
+        key_times: per motion, the key times (seconds from its start) of a keyframe source, for
+            the timeline strip (empty for sampled files).
+        notes: what was done to show it (e.g. the up axis turned), for the page and terminal.
+        uid: a number unique among the entries of one process (scene node names).
     """
 
     name: str
@@ -51,6 +61,14 @@ class Entry:
     warnings: list[str] = field(default_factory=list)
     height: float = 1.0
     current: int = 0
+    key_times: list[tuple[float, ...]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    uid: int = field(default_factory=lambda: next(_UIDS))
+
+    @property
+    def keys(self) -> tuple[float, ...]:
+        """Key times of the motion played (seconds from its start), or ()."""
+        return self.key_times[self.current] if self.current < len(self.key_times) else ()
 
     @property
     def motion(self) -> Motion:
@@ -66,23 +84,74 @@ class Entry:
         return 1.7 / self.height if self.height > 0 else 1.0
 
 
+def _keys(m: Motion | KeyframeMotion) -> tuple[float, ...]:
+    if isinstance(m, KeyframeMotion):
+        return tuple(float(k) - m.start_time for k in m.key_times)
+    return ()
+
+
 def _height(motion: Motion, character: Character | None) -> float:
-    if character is not None and character.meshes:
-        v = np.concatenate(character.skin())
-        return float(np.ptp(v[:, 1])) or float(np.ptp(v, axis=0).max())
-    from ..info import estimate_body_size
+    """The body's height in file units: its extent along the display's up axis (+Y) over a
+    few frames (joints and end sites), at least half its largest extent (a quadruped, a body
+    lying down). Meshes are left out: a file's ground plane or prop must not size the body."""
+    from ..kinematics import end_site_positions, forward_kinematics
 
-    return estimate_body_size(motion).height
+    idx = np.unique(np.linspace(0, motion.num_frames - 1, min(9, motion.num_frames)).round())
+    ext = []
+    for f in idx.astype(int):
+        p = motion.posture(f)
+        frames = forward_kinematics(p)
+        pts = np.concatenate([frames.positions, end_site_positions(p.skeleton, frames)])
+        ext.append(np.ptp(pts, axis=0))
+    e = np.median(np.array(ext), axis=0)
+    h = max(float(e[1]), 0.5 * float(e.max()))
+    return h if h > 0 else 1.0
 
 
-def load_entry(path: str, name: str | None = None) -> Entry:
-    """Load a file or ``builtin:...`` into an :class:`Entry` (raises AnimkitError)."""
+def group_warnings(messages: list[str]) -> list[str]:
+    """One line per kind of warning, with a count: messages that differ only in numbers or
+    quoted names are one kind (``"... (x5)"``, the first message shown)."""
+    kinds: dict[str, list[str]] = {}
+    for m in messages:
+        key = re.sub(r"'[^']*'|\"[^\"]*\"|\d+(\.\d+)?", "#", m)
+        kinds.setdefault(key, []).append(m)
+    return [v[0] if len(v) == 1 else f"{v[0]} (x{len(v)})" for v in kinds.values()]
+
+
+def _upright(m: Motion, up: str | None, notes: list[str]) -> Motion:
+    """``m`` turned so that its up axis is +Y: ``up="auto"`` applies a clearly detected non-Y
+    axis (:func:`animkit.up_axis.detect_up`), saying so in ``notes``; an axis name applies it;
+    None leaves the motion as it is."""
+    from ..editing import convert
+    from ..up_axis import detect_up
+
+    if up is None:
+        return m
+    if up == "auto":
+        found = detect_up(m)
+        if found is None or found == "y":
+            return m
+        notes.append(
+            f"up axis detected as {found if found.startswith('-') else '+' + found}: "
+            "turned upright (--up y keeps the file's axes)"
+        )
+        return convert(m, up=found)
+    return convert(m, up=up)
+
+
+def load_entry(path: str, name: str | None = None, up: str | None = "auto") -> Entry:
+    """Load a file or ``builtin:...`` into an :class:`Entry` (raises AnimkitError).
+
+    ``up``: the file's up axis ("y", "z", "-z", "x", ...), ``"auto"`` (default: a clearly
+    detected non-Y axis is turned to +Y and said in :attr:`Entry.notes`) or None (as stored).
+    A skinned character (glTF, always Y-up) is never turned."""
     from .. import load
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         obj = load(path)
-    notes = [str(w.message) for w in caught]
+    warned = [str(w.message) for w in caught]
+    notes: list[str] = []
     label = name or (path if path.startswith("builtin:") else os.path.basename(path))
     if isinstance(obj, Character):
         motions = [_sampled(m) for m in obj.motions]
@@ -103,11 +172,22 @@ def load_entry(path: str, name: str | None = None) -> Entry:
                     name="rest",
                 )
             ]
-        return Entry(label, motions, obj, notes, _height(motions[0], obj))
+        keys = [_keys(m) for m in obj.motions]
+        return Entry(
+            label, motions, obj, warned, _height(motions[0], obj), key_times=keys, notes=notes
+        )
     if isinstance(obj, (Motion, KeyframeMotion)):
-        m = _sampled(obj)
+        m = _upright(_sampled(obj), up, notes)
         character = _builtin_body_for(m)
-        return Entry(label, [m], character, notes, _height(m, character))
+        return Entry(
+            label,
+            [m],
+            character,
+            warned,
+            _height(m, character),
+            key_times=[_keys(obj)],
+            notes=notes,
+        )
     raise AnimkitError(f"{path}: nothing to show in a {type(obj).__name__}")
 
 
@@ -123,7 +203,10 @@ def _builtin_body_for(motion: Motion) -> Character | None:
 class Library:
     """The entries the viewer can show, and the files it is allowed to read."""
 
-    def __init__(self, files: list[str], folder: str | None = None) -> None:
+    def __init__(
+        self, files: list[str], folder: str | None = None, up: str | None = "auto"
+    ) -> None:
+        self.up = up  # see load_entry
         self.allowed: dict[str, str] = {}  # label -> absolute path (or builtin:)
         for f in files:
             key = f if f.startswith("builtin:") else os.path.basename(f)
@@ -135,7 +218,38 @@ class Library:
                 if os.path.isfile(full) and fn.lower().endswith(READABLE):
                     self.allowed.setdefault(fn, full)
         self.entries: list[Entry] = []
-        self.upload_dir = tempfile.mkdtemp(prefix="animkit-uploads-")
+        self._upload_dir: str | None = None
+        self._cleanup: weakref.finalize | None = None
+
+    @property
+    def upload_dir(self) -> str:
+        """The private folder uploads are written to (made on first use, removed by
+        :meth:`close` or when the library is collected or the process exits)."""
+        if self._upload_dir is None:
+            self._upload_dir = tempfile.mkdtemp(prefix="animkit-uploads-")
+            self._cleanup = weakref.finalize(self, shutil.rmtree, self._upload_dir, True)
+        return self._upload_dir
+
+    def close(self) -> None:
+        """Remove the upload folder."""
+        if self._cleanup is not None:
+            self._cleanup()
+        self._upload_dir = self._cleanup = None
+
+    def add(self, entry: Entry) -> None:
+        self.entries.append(entry)
+
+    def public_text(self, text: str) -> str:
+        """``text`` with the server's own folders (uploads, the named files' folders) left
+        out, for the page."""
+        dirs = {os.path.dirname(p) for p in self.allowed.values() if not p.startswith("builtin:")}
+        if self._upload_dir:
+            dirs.add(self._upload_dir)
+        dirs.add(tempfile.gettempdir())
+        for d in sorted(dirs, key=len, reverse=True):
+            if d and d != os.sep:
+                text = text.replace(d + os.sep, "")
+        return re.sub(r"animkit-uploads-[\w]+[/\\]", "", text)
 
     def choices(self) -> list[str]:
         return list(self.allowed)
@@ -144,7 +258,7 @@ class Library:
         """Load one of the allowed files by its label."""
         if key not in self.allowed:
             raise AnimkitError(f"{key!r} is not one of the files this viewer may read")
-        return load_entry(self.allowed[key], key)
+        return load_entry(self.allowed[key], key, self.up)
 
     def open_upload(self, filename: str, content: bytes) -> Entry:
         """Load an uploaded file (size-limited; written to a private folder first)."""
@@ -160,4 +274,4 @@ class Library:
         path = os.path.join(self.upload_dir, safe)
         with open(path, "wb") as fh:
             fh.write(content)
-        return load_entry(path, f"{safe} (uploaded)")
+        return load_entry(path, f"{safe} (uploaded)", self.up)

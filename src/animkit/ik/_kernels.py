@@ -442,6 +442,9 @@ def jacobian_solve(
         t_old = t[f, 0].copy()
         R_old = R.copy()
         dx = np.zeros(nc)
+        g_prev = np.zeros(nc)
+        d_prev = np.zeros(nc)
+        have_prev = False
         it = 0
         prev = np.inf
         step = 1.0
@@ -481,6 +484,7 @@ def jacobian_solve(
                 q[f] = q_old
                 params[f] = pr_old
                 t[f, 0] = t_old
+                have_prev = False  # restart the conjugate directions
                 if step > 1.0 / 64.0:
                     step *= 0.5
                     _apply_step(dx, step, c_node, c_dof, kind, parent, axes, ndof, lo, hi,
@@ -539,11 +543,23 @@ def jacobian_solve(
                     ):
                         J[:, col] = 0.0
                         g[col] = 0.0
+            d = g
             for _rep in range(3):
                 if method == 0:
-                    jg = J @ g
+                    # steepest descent J^T e made conjugate to the previous step (Polak-Ribiere,
+                    # restarted when a limit joins in): still only products with J and J^T,
+                    # but no longer stalled by the ill-conditioning of position + orientation
+                    d = g.copy()
+                    if have_prev and _rep == 0:
+                        den0 = g_prev @ g_prev
+                        beta = (g @ (g - g_prev)) / den0 if den0 > 0 else 0.0
+                        if beta > 0.0:
+                            d = g + beta * d_prev
+                            if d @ g <= 0.0:
+                                d = g.copy()
+                    jg = J @ d
                     den = jg @ jg
-                    dx = g * ((r @ jg) / den) if den > 0 else g * 0.0
+                    dx = d * ((r @ jg) / den) if den > 0 else d * 0.0
                 else:
                     U, S, Vt = np.linalg.svd(J, full_matrices=False)
                     ur = U.T @ r
@@ -575,6 +591,10 @@ def jacobian_solve(
                             again = True
                 if not again:
                     break
+            if method == 0:
+                g_prev[:] = g
+                d_prev[:] = d
+                have_prev = True
             # cap rotations per step
             big = 0.0
             for col in range(nc):
@@ -751,7 +771,7 @@ def fabrik_solve(
                 e_best[:] = out_err[f]
             else:
                 stale += 1
-            if worst <= tol or it >= max_iter or stale >= 25:
+            if worst <= tol or it >= max_iter or stale >= 10:
                 if stale > 0:  # end on the best iterate
                     q[f] = q_best
                     params[f] = p_best

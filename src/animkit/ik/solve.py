@@ -291,6 +291,57 @@ def _retry(problem, state, it, err, ori, method, tol, max_iter, pole):
     return it, err, ori
 
 
+#: Perturbed restarts tried for a single posture that is still stuck after :func:`_retry`.
+RESTARTS = 6
+
+
+def _copy_state(state: State) -> State:
+    return State(**{k: np.array(v) for k, v in vars(state).items()})
+
+
+def _perturb(problem: Problem, state: State, rng: np.random.Generator, sigma: float) -> None:
+    """Shake the chain joints of ``state`` (frame 0) in place: Euler and hinge angles by
+    ``N(0, sigma)`` radians, clamped to the limits; free balls (the root's orientation with
+    ``move_root`` too) by a rotation vector of the same spread. The root position stays."""
+    from ..rotations import quat_from_rotvec, quat_mul
+
+    used = problem.mask.any(axis=0)
+    for k in np.nonzero(used & (problem.kind > 0))[0]:
+        kd, nd = int(problem.kind[k]), int(problem.ndof[k])
+        if kd in (1, 2):
+            v = state.params[0, k, :nd] + rng.normal(0.0, sigma, nd)
+            state.params[0, k, :nd] = np.clip(v, problem.lo[k, :nd], problem.hi[k, :nd])
+        else:
+            s = 0.5 * sigma if problem.parent[k] < 0 else sigma
+            state.q[0, k] = quat_mul(state.q[0, k], quat_from_rotvec(rng.normal(0.0, s, 3)))
+
+
+def _restart(problem, init, state, it, err, ori, method, tol, max_iter, pole):
+    """A single posture still short of its targets (stuck on joint limits, a local minimum of
+    the chains pulling against each other): run again from perturbed copies of the start
+    (fixed seed, so results stay deterministic) and keep the best, within what is left of the
+    iteration budget. Works on ``state`` in place; returns the new ``(it, err, ori)``."""
+    if method == "analytic" or max_iter <= 1:
+        return it, err, ori
+    rng = np.random.default_rng(8)
+    best = float(_score(err, ori, problem)[0])
+    used = int(it[0])
+    for attempt in range(RESTARTS):
+        if _reached(problem, err, ori, tol) or used >= max_iter:
+            break
+        sub = _copy_state(init)
+        _perturb(problem, sub, rng, 0.3 + 0.15 * attempt)
+        it2, err2, ori2 = _run(problem, sub, method, tol, max_iter - used, False, pole)
+        used += int(it2[0])
+        score = float(_score(err2, ori2, problem)[0])
+        if score < best * (1.0 - 1e-6) - 1e-12:
+            best = score
+            for k, v in vars(state).items():
+                v[...] = getattr(sub, k)
+            err, ori = err2, ori2
+    return np.array([used]), err, ori
+
+
 class Solver:
     """An IK problem prepared once for repeated solves (interactive dragging, stepping).
 
@@ -381,8 +432,10 @@ class Solver:
             oa,
             with_params=self.method != "analytic",
         )
+        init = _copy_state(state)
         it, err, ori = _run(p, state, self.method, self.tolerance, mi, False, pl)
         it, err, ori = _retry(p, state, it, err, ori, self.method, self.tolerance, mi, pl)
+        it, err, ori = _restart(p, init, state, it, err, ori, self.method, self.tolerance, mi, pl)
         rot = np.array(posture.rotations)
         rot[p.nodes] = state.q[0]
         root = state.t[0, 0] if p.movroot and p.nodes[0] == 0 else posture.root_position

@@ -456,3 +456,32 @@ def test_fabrik_moves_the_root_with_its_orientation(human):
             assert np.linalg.norm(point(r.posture, e) - t) < MM, r.errors
         assert np.linalg.norm(r.posture.root_position - rest.root_position) > 0.02
         assert _rot(r.posture.rotations[0]).magnitude() > 0.02  # the pelvis turned
+
+
+BANDAI = "bvh/bandai_namco/dataset-1_walk_normal_002.bvh"
+
+
+@pytest.mark.parametrize("method", ("dls", "ccd", "fabrik"))
+def test_bandai_hips_stay_without_move_root(shared_data, method):
+    """Bandai files carry the body on ``Hips`` (an animated translation) under a static
+    ``joint_Root``: without move_root the Hips count as the root and keep their rotation."""
+    motion = animkit.load(shared_data / BANDAI, scale=0.01)
+    sk = motion.skeleton
+    assert animkit.body.body_root(motion) == sk.index("Hips")
+    start = motion.posture(motion.num_frames // 2)
+    rng = np.random.default_rng(5)
+    q = np.array(start.rotations)
+    for k in sk.chain("Hand_L")[2:-1]:  # below the Hips
+        q[k] = _rot_q(Rotation.from_rotvec(rng.normal(size=3) * 0.25) * _rot(q[k]))
+    goal = Posture(sk, q, start.root_position, start.translations)
+    target = point(goal, "Hand_L")
+    r = ik.solve(start, {"Hand_L": target}, method=method, tolerance=0.5 * MM)
+    assert np.linalg.norm(point(r.posture, "Hand_L") - target) < MM, r.errors
+    h = sk.index("Hips")
+    assert (_rot(r.posture.rotations[h]) * _rot(start.rotations[h]).inv()).magnitude() < 1e-12
+    assert np.array_equal(r.posture.root_position, start.root_position)
+    # whole motions: the Hips keep the motion's rotations in every frame
+    pos, _, _ = fk_scipy(start)
+    tg = np.tile(pos[sk.index("Hand_L")] + [0.02, 0.0, 0.0], (5, 1))
+    out = ik.solve_motion(motion[:5], {"Hand_L": tg}, method="dls")
+    np.testing.assert_array_equal(out.rotations[:, h], motion.rotations[:5, h])

@@ -40,7 +40,16 @@ from ..rotations import (
 )
 from ..skeleton import Skeleton
 
-__all__ = ["IKError", "Problem", "build_problem", "params_from_quats", "quats_from_params"]
+__all__ = [
+    "IKError",
+    "Problem",
+    "build_problem",
+    "params_from_quats",
+    "posture_body_root",
+    "quats_from_params",
+]
+
+_RIGID_TOL = 1e-4  # of the skeleton's height: a posture's link is rigid within this
 
 
 class IKError(AnimkitError, ValueError):
@@ -213,6 +222,27 @@ def quats_from_params(params: NDArray, kind: int, ndof: int, axes: NDArray) -> N
     return q
 
 
+def posture_body_root(skeleton: Skeleton, translations: NDArray | None) -> int:
+    """The joint carrying the body in one posture (``translations``: its ``(J, 3)`` local
+    translations, or None for the offsets): from the root, go down while the joint has a single
+    child whose link is not rigid, i.e. whose translation differs from the skeleton's offset by
+    more than ``1e-4`` of the height (Bandai's ``Hips`` under a static ``joint_Root``). The
+    posture counterpart of :func:`animkit.body.body_root`; 0 for the usual skeleton."""
+    if translations is None:
+        return 0
+    tr = np.asarray(translations, dtype=np.float64)
+    tol = _RIGID_TOL * max(skeleton.height(), 1e-12)
+    moved = np.linalg.norm(tr - skeleton.offsets, axis=-1) > tol
+    children: list[list[int]] = [[] for _ in range(len(skeleton))]
+    for j, p in enumerate(skeleton.parents):
+        if p >= 0:
+            children[p].append(j)
+    j = 0
+    while len(children[j]) == 1 and moved[children[j][0]]:
+        j = children[j][0]
+    return j
+
+
 def _check_name_keys(arg: str, mapping: Mapping, names: tuple[str, ...]) -> None:
     for key in mapping:
         if key not in names:
@@ -227,8 +257,14 @@ def build_problem(
     weights: Mapping[str, float] | None = None,
     orientations: Mapping[str, ArrayLike] | None = None,
     move_root: bool = False,
+    body: int = 0,
 ) -> Problem:
-    """Check the effectors, base and weights and build the :class:`Problem`."""
+    """Check the effectors, base and weights and build the :class:`Problem`.
+
+    ``body``: skeleton index of the joint that carries the body (see
+    :func:`posture_body_root`, :func:`animkit.body.body_root`); it and the joints between it
+    and the root count as the root: they stay unless ``move_root`` (which moves the root, the
+    joints down to ``body`` keeping their rotations)."""
     if not effectors:
         raise IKError("targets: give at least one effector -> position")
     resolved = [_resolve(skeleton, n) for n in effectors]
@@ -286,8 +322,13 @@ def build_problem(
     hi = np.full((n, 3), np.inf)
     orders = [""] * n
     used = mask.any(axis=0)
+    rootlike = set()  # the body joint and its ancestors below the root: not solved
+    k = int(body)
+    while k >= 0 and skeleton.parents[k] >= 0:
+        rootlike.add(k)
+        k = int(skeleton.parents[k])
     for i, k in enumerate(nodes):
-        if not used[i]:
+        if not used[i] or int(k) in rootlike:
             continue
         if skeleton.parents[k] < 0:
             if not movroot:

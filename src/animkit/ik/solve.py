@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..body import body_root
 from ..motion import Motion, Posture
 from . import _kernels
 from .analytic import effector_errors, solve_analytic
@@ -29,6 +30,7 @@ from .problem import (
     check_orientations,
     check_targets,
     make_state,
+    posture_body_root,
 )
 
 __all__ = ["DEFAULT_ITERATIONS", "METHODS", "IKResult", "Solver", "solve", "solve_motion"]
@@ -374,17 +376,27 @@ class Solver:
                 f"orientations: method={self.method!r} takes position targets only; use dls, "
                 "pinv, jacobian_transpose or analytic"
             )
-        self.problem = build_problem(
-            skeleton,
-            names,
-            base=base,
-            weights=weights,
-            orientations=dict.fromkeys(oris, None),
-            move_root=move_root,
+        self._build = dict(
+            base=base, weights=weights, orientations=dict.fromkeys(oris, None), move_root=move_root
         )
+        self._problems = {0: build_problem(skeleton, names, **self._build)}
         self.tolerance = _check_tolerance(tolerance, skeleton.height())
         self.max_iterations = _check_iterations(max_iterations, self.method)
         self._oris = oris
+
+    @property
+    def problem(self) -> Problem:
+        """The prepared problem for postures whose body is carried by the root joint."""
+        return self._problems[0]
+
+    def _problem_for(self, posture: Posture) -> Problem:
+        """The problem for ``posture``'s body root (Bandai-like skeletons: the ``Hips`` under a
+        static ``joint_Root`` are the root), built once per body root."""
+        p0 = self._problems[0]
+        b = posture_body_root(p0.skeleton, posture.translations)
+        if b not in self._problems:
+            self._problems[b] = build_problem(p0.skeleton, p0.names, body=b, **self._build)
+        return self._problems[b]
 
     def solve(
         self,
@@ -399,7 +411,7 @@ class Solver:
         construction."""
         if not isinstance(posture, Posture):
             raise IKError(f"posture: expected an animkit.Posture, got {type(posture).__name__}")
-        p = self.problem
+        p = self._problem_for(posture)
         if posture.skeleton is not p.skeleton and not posture.skeleton.is_equivalent(p.skeleton):
             raise IKError("posture: its skeleton is not the one this Solver was built for")
         if not isinstance(targets, Mapping):
@@ -544,7 +556,13 @@ def solve_motion(
         raise IKError(f"orientations: method={method!r} takes position targets only")
     sk = motion.skeleton
     p = build_problem(
-        sk, names, base=base, weights=weights, orientations=orientations, move_root=move_root
+        sk,
+        names,
+        base=base,
+        weights=weights,
+        orientations=orientations,
+        move_root=move_root,
+        body=body_root(motion),
     )
     nf = motion.num_frames
     tg = check_targets(names, targets, nf)

@@ -876,3 +876,52 @@ def fabrik_solve(
                                 av, bv, 1)  # fmt: skip
             it += 1
         out_iter[f] = it
+
+
+# --------------------------------------------------------------------------- analytic helpers
+
+
+@njit(**_OPT)
+def qmul_rows(a, b, out):
+    """Hamilton products of ``(N, 4)`` rows: ``out[i] = a[i] * b[i]`` (no normalisation)."""
+    for r in range(out.shape[0]):
+        aw, ax, ay, az = a[r, 0], a[r, 1], a[r, 2], a[r, 3]
+        bw, bx, by, bz = b[r, 0], b[r, 1], b[r, 2], b[r, 3]
+        out[r, 0] = aw * bw - ax * bx - ay * by - az * bz
+        out[r, 1] = aw * bx + ax * bw + ay * bz - az * by
+        out[r, 2] = aw * by - ax * bz + ay * bw + az * bx
+        out[r, 3] = aw * bz + ax * by - ay * bx + az * bw
+
+
+@njit(**_OPT)
+def qrot_rows(q, v, out):
+    """``(N, 3)`` vectors ``v`` rotated by unit quaternions ``q (N, 4)``."""
+    for r in range(out.shape[0]):
+        w, x, y, z = q[r, 0], q[r, 1], q[r, 2], q[r, 3]
+        v0, v1, v2 = v[r, 0], v[r, 1], v[r, 2]
+        t0 = 2.0 * (y * v2 - z * v1)
+        t1 = 2.0 * (z * v0 - x * v2)
+        t2 = 2.0 * (x * v1 - y * v0)
+        out[r, 0] = v0 + w * t0 + (y * t2 - z * t1)
+        out[r, 1] = v1 + w * t1 + (z * t0 - x * t2)
+        out[r, 2] = v2 + w * t2 + (x * t1 - y * t0)
+
+
+@njit(**_OPT)
+def node_frames(parent, q, t, wq, wp):
+    """World orientations ``wq (F, n, 4)`` and positions ``wp (F, n, 3)`` from local rotations
+    ``q (F, n, 4)`` and translations ``t (F, n, 3)``, parents before children."""
+    one_q = np.empty((1, 4))
+    one_v = np.empty((1, 3))
+    for f in range(q.shape[0]):
+        for k in range(parent.shape[0]):
+            a = parent[k]
+            if a < 0:
+                wq[f, k] = q[f, k]
+                wp[f, k] = t[f, k]
+            else:
+                qmul_rows(wq[f, a : a + 1], q[f, k : k + 1], one_q)
+                wq[f, k] = one_q[0]
+                qrot_rows(wq[f, a : a + 1], t[f, k : k + 1], one_v)
+                for i in range(3):
+                    wp[f, k, i] = wp[f, a, i] + one_v[0, i]

@@ -31,24 +31,26 @@ from ..rotations import (
     quat_mul,
     quat_to_rotvec,
 )
+from . import _kernels
 from .problem import IKError, Problem, State, params_from_quats, quats_from_params
 
 __all__ = ["effector_errors", "node_frames", "solve_analytic"]
 
 
+def _rows(a: NDArray, b: NDArray, na: int, nb: int) -> tuple[NDArray, NDArray, tuple]:
+    shape = np.broadcast_shapes(a.shape[:-1], b.shape[:-1])
+    a2 = np.ascontiguousarray(np.broadcast_to(a, (*shape, na)), dtype=np.float64)
+    b2 = np.ascontiguousarray(np.broadcast_to(b, (*shape, nb)), dtype=np.float64)
+    return a2.reshape(-1, na), b2.reshape(-1, nb), shape
+
+
 def _qmul(a: NDArray, b: NDArray) -> NDArray:
-    """Hamilton product of unit quaternions (no normalisation, any leading shape)."""
-    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return np.stack(
-        (
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ),
-        axis=-1,
-    )
+    """Hamilton product of unit quaternions (no normalisation, broadcasting leading shapes;
+    one compiled loop)."""
+    a2, b2, shape = _rows(a, b, 4, 4)
+    out = np.empty((a2.shape[0], 4))
+    _kernels.qmul_rows(a2, b2, out)
+    return out.reshape(*shape, 4)
 
 
 def _cross(a: NDArray, b: NDArray) -> NDArray:
@@ -59,11 +61,11 @@ def _cross(a: NDArray, b: NDArray) -> NDArray:
 
 
 def _qrot(q: NDArray, v: NDArray) -> NDArray:
-    """Rotate vectors ``v (..., 3)`` by unit quaternions ``q (..., 4)``."""
-    w = q[..., :1]
-    u = q[..., 1:]
-    t = 2.0 * _cross(u, v)
-    return v + w * t + _cross(u, t)
+    """Rotate vectors ``v (..., 3)`` by unit quaternions ``q (..., 4)`` (one compiled loop)."""
+    q2, v2, shape = _rows(q, v, 4, 3)
+    out = np.empty((q2.shape[0], 3))
+    _kernels.qrot_rows(q2, v2, out)
+    return out.reshape(*shape, 3)
 
 
 def _conj(q: NDArray) -> NDArray:
@@ -72,16 +74,9 @@ def _conj(q: NDArray) -> NDArray:
 
 def node_frames(problem: Problem, state: State) -> tuple[NDArray, NDArray]:
     """World orientations ``(F, n, 4)`` and positions ``(F, n, 3)`` of the problem's joints."""
-    q, t = state.q, state.t
-    wq = np.empty_like(q)
-    wp = np.empty_like(t)
-    for k, a in enumerate(problem.parent):
-        if a < 0:
-            wq[:, k] = q[:, k]
-            wp[:, k] = t[:, k]
-        else:
-            wq[:, k] = _qmul(wq[:, a], q[:, k])
-            wp[:, k] = wp[:, a] + _qrot(wq[:, a], t[:, k])
+    wq = np.empty_like(state.q)
+    wp = np.empty_like(state.t)
+    _kernels.node_frames(problem.parent, state.q, state.t, wq, wp)
     return wq, wp
 
 

@@ -298,9 +298,13 @@ def test_shared_skeletons_in_metres(shared_data, rel, scale, effectors, method):
     assert 1.0 < sk.height() < 2.2  # metres
     start = motion.posture(motion.num_frames // 2)
     rng = np.random.default_rng(21)
+    # the joints IK may turn: below the joint carrying the body (Bandai: the Hips under a
+    # static joint_Root count as the root without move_root)
+    body = animkit.body.body_root(motion)
     chains = set()
     for e in effectors:
-        chains.update(sk.names[k] for k in sk.chain(e)[1:-1])
+        ch = list(sk.chain(e))
+        chains.update(sk.names[k] for k in ch[ch.index(body) + 1 : -1])
     for _ in range(3):
         # a reachable goal: the chain joints turned by up to 0.5 rad from the start posture
         q = np.array(start.rotations)
@@ -485,3 +489,29 @@ def test_bandai_hips_stay_without_move_root(shared_data, method):
     tg = np.tile(pos[sk.index("Hand_L")] + [0.02, 0.0, 0.0], (5, 1))
     out = ik.solve_motion(motion[:5], {"Hand_L": tg}, method="dls")
     np.testing.assert_array_equal(out.rotations[:, h], motion.rotations[:5, h])
+
+
+def test_fabrik_reports_its_joint_points(human):
+    """For display (the viewer's FABRIK mode): the points of FABRIK's last pass, named; bones
+    keep their lengths, the effector point ends on the target, joints above the base stay."""
+    rng = np.random.default_rng(3)
+    rest = Posture.rest(human)
+    goal = random_posture(human, rng, ARM)
+    target = point(goal, "left_hand")
+    solver = ik.Solver(human, ["left_hand"], method="fabrik", base="left_clavicle")
+    r = solver.solve(rest, {"left_hand": target})
+    assert r.converged
+    names = list(r.point_names)
+    assert r.points.shape == (len(names), 3) and names[-1] == "left_hand"
+    got = dict(zip(names[:-1], r.points[:-1], strict=True))
+    got["hand point"] = r.points[-1]
+    np.testing.assert_allclose(got["hand point"], target, atol=1e-3)
+    pos, _, _ = fk_scipy(rest)
+    for n in names[:-1]:
+        if n not in ARM[1:]:  # the base and above: not moved by the solve
+            np.testing.assert_allclose(got[n], pos[human.index(n)], atol=1e-12)
+    chain = [*ARM[:-1], "hand point"]  # the hand joint is the effector point
+    for a, b in itertools.pairwise(chain):
+        link = np.linalg.norm(human.offsets[human.index("left_hand" if b == "hand point" else b)])
+        assert np.linalg.norm(got[b] - got[a]) == pytest.approx(link, abs=1e-9), (a, b)
+    assert ik.solve(rest, {"left_hand": target}, method="dls").points is None

@@ -710,7 +710,7 @@ def fabrik_solve(
     e_node, e_off, e_w, o_node,
     t, q, params, target, active, o_target, o_active,
     tol, tol_ang, length, max_iter, warm,
-    out_iter, out_err, out_ori,
+    out_iter, out_err, out_ori, out_pts,
 ):  # fmt: skip
     """FABRIK on the joint points of the chains (several effectors: centroids at the joints
     the chains share), joint rotations then rebuilt from the points within each joint's DOF
@@ -762,6 +762,9 @@ def fabrik_solve(
                     out_err[f], out_ori[f])  # fmt: skip
             worst = _max_err(out_err[f], out_ori[f], 0.0)
             total = _sum_err(out_err[f])
+            if it == 0:
+                out_pts[f, :n] = p
+                out_pts[f, n:] = ep
             if total < best - 1e-6 * tol:
                 best = total
                 stale = 0
@@ -832,6 +835,8 @@ def fabrik_solve(
                 nd = math.sqrt(dv[0] ** 2 + dv[1] ** 2 + dv[2] ** 2)
                 for i in range(3):
                     D[x, i] = D[a, i] + (L[x] * dv[i] / nd if nd > 1e-300 else P[x, i] - P[a, i])
+            for x in range(npt):  # the points of this pass, for display
+                out_pts[f, x] = D[x] if pulled[x] else P[x]
             if movroot and pulled[0]:
                 t[f, 0] = D[0]
             # rotations from the points, parents first

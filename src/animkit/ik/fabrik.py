@@ -24,20 +24,32 @@ __all__ = ["solve_fabrik"]
 
 
 def solve_fabrik(
-    problem: Problem, state: State, *, tolerance: float, max_iterations: int, warm: bool = False
+    problem: Problem,
+    state: State,
+    *,
+    tolerance: float,
+    max_iterations: int,
+    warm: bool = False,
+    points: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
     """Solve every frame of ``state`` in place (one compiled loop over the frames); returns
-    ``(F,)`` iterations, ``(F, m)`` position errors and ``(F, m)`` orientation errors."""
+    ``(F,)`` iterations, ``(F, m)`` position errors and ``(F, m)`` orientation errors.
+
+    ``points``: optional ``(F, n + m, 3)`` buffer that receives the joint points of the last
+    forward/backward pass (the problem's joints, then the effector points; world units), the
+    points FABRIK itself placed before the rotations were rebuilt from them."""
     p = problem
     nf, m = state.target.shape[:2]
     it = np.zeros(nf, dtype=np.int64)
     err = np.zeros((nf, m))
     ori = np.zeros((nf, m))
+    if points is None:
+        points = np.empty((nf, len(p.nodes) + m, 3))
     _kernels.fabrik_solve(
         p.parent, p.kind, p.axes, p.ndof, p.lo, p.hi, p.movroot, p.mask,
         p.e_node, state.e_off, p.weights, p.o_node,
         state.t, state.q, state.params, state.target, state.active, state.o_target,
         state.o_active, tolerance, tolerance / p.length, p.length, max_iterations, warm,
-        it, err, ori,
+        it, err, ori, points,
     )  # fmt: skip
     return it, err, ori

@@ -62,6 +62,11 @@ class IKResult:
             effectors with one.
         tolerance: the tolerance used (skeleton units).
         method: the method used.
+        points: ``"fabrik"`` only: ``(P, 3)`` world positions of the joint points of its last
+            forward/backward pass (before the rotations were rebuilt from them, so they may
+            break a hinge or a limit that the posture keeps), for display; None otherwise.
+        point_names: the ``P`` names of ``points``: the joints of the chains (every ancestor
+            of an effector, parents first), then the effectors.
     """
 
     posture: Posture
@@ -71,6 +76,8 @@ class IKResult:
     orientation_errors: dict[str, float] = field(default_factory=dict)
     tolerance: float = 0.0
     method: str = "dls"
+    points: NDArray[np.float64] | None = None
+    point_names: tuple[str, ...] = ()
 
     @property
     def error(self) -> float:
@@ -236,6 +243,7 @@ def _run(
     warm: bool,
     pole: NDArray | None,
     unbend: bool = True,
+    points: NDArray | None = None,
 ) -> tuple[NDArray, NDArray, NDArray]:
     if method != "analytic":
         if unbend:
@@ -252,7 +260,7 @@ def _run(
     if method == "ccd":
         return solve_ccd(problem, state, **kw)
     if method == "fabrik":
-        return solve_fabrik(problem, state, **kw)
+        return solve_fabrik(problem, state, points=points, **kw)
     return solve_jacobian(problem, state, method=method, **kw)
 
 
@@ -269,7 +277,15 @@ def _score(err: NDArray, ori: NDArray, problem: Problem) -> NDArray:
     return np.sum(np.maximum(err, 0.0), -1) + problem.length * np.sum(np.maximum(ori, 0.0), -1)
 
 
-def _retry(problem, state, it, err, ori, method, tol, max_iter, pole):
+def _new_points(problem: Problem, nf: int, method: str) -> NDArray | None:
+    return (
+        np.zeros((nf, len(problem.nodes) + problem.num_effectors, 3))
+        if method == "fabrik"
+        else None
+    )
+
+
+def _retry(problem, state, it, err, ori, method, tol, max_iter, pole, points=None):
     """Frames that did not converge (a straight limb on its hinge limit is the usual reason):
     bend the hinges to the target distance, aim the limbs, run again from there and keep
     whichever of the two results is closer. Works on ``state`` in place."""
@@ -282,9 +298,12 @@ def _retry(problem, state, it, err, ori, method, tol, max_iter, pole):
     todo = err[bad] > tol
     if not _bend_to_distance(problem, sub, todo):
         return it, err, ori
-    it2, err2, ori2 = _run(problem, sub, method, tol, max_iter, False, pole, False)
+    pts = _new_points(problem, bad.size, method)
+    it2, err2, ori2 = _run(problem, sub, method, tol, max_iter, False, pole, False, pts)
     better = _score(err2, ori2, problem) < _score(err[bad], ori[bad], problem)
     take = bad[better]
+    if points is not None and pts is not None:
+        points[take] = pts[better]
     for k, v in vars(state).items():
         v[take] = getattr(sub, k)[better]
     it, err, ori = it.copy(), err.copy(), ori.copy()
@@ -318,7 +337,7 @@ def _perturb(problem: Problem, state: State, rng: np.random.Generator, sigma: fl
             state.q[0, k] = quat_mul(state.q[0, k], quat_from_rotvec(rng.normal(0.0, s, 3)))
 
 
-def _restart(problem, init, state, it, err, ori, method, tol, max_iter, pole):
+def _restart(problem, init, state, it, err, ori, method, tol, max_iter, pole, points=None):
     """A single posture still short of its targets (stuck on joint limits, a local minimum of
     the chains pulling against each other): run again from perturbed copies of the start
     (fixed seed, so results stay deterministic) and keep the best, within what is left of the
@@ -333,11 +352,14 @@ def _restart(problem, init, state, it, err, ori, method, tol, max_iter, pole):
             break
         sub = _copy_state(init)
         _perturb(problem, sub, rng, 0.3 + 0.15 * attempt)
-        it2, err2, ori2 = _run(problem, sub, method, tol, max_iter - used, False, pole)
+        pts = _new_points(problem, 1, method)
+        it2, err2, ori2 = _run(problem, sub, method, tol, max_iter - used, False, pole, True, pts)
         used += int(it2[0])
         score = float(_score(err2, ori2, problem)[0])
         if score < best * (1.0 - 1e-6) - 1e-12:
             best = score
+            if points is not None and pts is not None:
+                points[...] = pts
             for k, v in vars(state).items():
                 v[...] = getattr(sub, k)
             err, ori = err2, ori2
@@ -445,9 +467,11 @@ class Solver:
             with_params=self.method != "analytic",
         )
         init = _copy_state(state)
-        it, err, ori = _run(p, state, self.method, self.tolerance, mi, False, pl)
-        it, err, ori = _retry(p, state, it, err, ori, self.method, self.tolerance, mi, pl)
-        it, err, ori = _restart(p, init, state, it, err, ori, self.method, self.tolerance, mi, pl)
+        pts = _new_points(p, 1, self.method)
+        tol = self.tolerance
+        it, err, ori = _run(p, state, self.method, tol, mi, False, pl, True, pts)
+        it, err, ori = _retry(p, state, it, err, ori, self.method, tol, mi, pl, pts)
+        it, err, ori = _restart(p, init, state, it, err, ori, self.method, tol, mi, pl, pts)
         rot = np.array(posture.rotations)
         rot[p.nodes] = state.q[0]
         root = state.t[0, 0] if p.movroot and p.nodes[0] == 0 else posture.root_position
@@ -455,7 +479,11 @@ class Solver:
         errors = {n: float(err[0, e]) for e, n in enumerate(p.names)}
         oerr = {n: float(ori[0, e]) for e, n in enumerate(p.names) if oa[0, e]}
         ok = _reached(p, err, ori, self.tolerance)
-        return IKResult(out, ok, int(it[0]), errors, oerr, self.tolerance, self.method)
+        names = (*(p.skeleton.names[k] for k in p.nodes), *p.names)
+        return IKResult(
+            out, ok, int(it[0]), errors, oerr, self.tolerance, self.method,
+            None if pts is None else pts[0], names if pts is not None else (),
+        )  # fmt: skip
 
 
 def solve(

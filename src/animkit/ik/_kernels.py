@@ -930,3 +930,73 @@ def node_frames(parent, q, t, wq, wp):
                 qrot_rows(wq[f, a : a + 1], t[f, k : k + 1], one_v)
                 for i in range(3):
                     wp[f, k, i] = wp[f, a, i] + one_v[0, i]
+
+
+@njit(**_OPT)
+def _wrap_pi(a):
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(**_OPT)
+def clamp_euler_rows(q, order, ndof, axes, lo, hi, out_par, out_q):
+    """Project local rotations ``q (N, 4)`` onto an Euler joint (kind 2): the intrinsic
+    angles of ``order`` (3 axis indices; Bernardes & Viollet's direct method, as
+    :func:`animkit.rotations.quat_to_euler`), of the two equivalent triples the one nearest
+    the box ``lo``/``hi``, clamped; ``out_par (N, 3)`` the angles, ``out_q (N, 4)`` the
+    rotation they give (:func:`animkit.ik.problem.params_from_quats` in one loop)."""
+    i, j, k = order[2], order[1], order[0]  # extrinsic working sequence (reversed)
+    proper = i == k
+    if proper:
+        k = 3 - i - j
+    sign = float((i - j) * (j - k) * (k - i) // 2)
+    mid = np.zeros(3)
+    for d in range(3):
+        if np.isfinite(lo[d]) and np.isfinite(hi[d]):
+            mid[d] = 0.5 * (lo[d] + hi[d])
+    raw = np.empty((2, 3))
+    for r in range(q.shape[0]):
+        n = math.sqrt(q[r, 0] ** 2 + q[r, 1] ** 2 + q[r, 2] ** 2 + q[r, 3] ** 2)
+        w = q[r, 0] / n
+        qi, qj, qk = q[r, 1 + i] / n, q[r, 1 + j] / n, q[r, 1 + k] / n * sign
+        if proper:
+            a, b, c, dd = w, qi, qj, qk
+        else:
+            a, b, c, dd = w - qj, qi + qk, qj + w, qk - qi
+        t2 = 2.0 * math.atan2(math.hypot(c, dd), math.hypot(a, b))
+        hs = math.atan2(b, a)
+        hd = math.atan2(dd, c)
+        lock0 = abs(t2) < 1e-7
+        lockpi = abs(t2 - math.pi) < 1e-7
+        first = hs - hd
+        third = hs + hd
+        if lock0 or lockpi:
+            first = 0.0
+        if lock0:
+            third = 2.0 * hs
+        elif lockpi:
+            third = 2.0 * hd
+        if not proper:
+            third = third * sign
+            t2 = t2 - 0.5 * math.pi
+        raw[0, 0] = _wrap_pi(third)
+        raw[0, 1] = t2
+        raw[0, 2] = _wrap_pi(first)
+        raw[1, 0] = raw[0, 0] + math.pi
+        raw[1, 2] = raw[0, 2] + math.pi
+        raw[1, 1] = -raw[0, 1] if proper else math.pi - raw[0, 1]
+        best_v = np.inf
+        for s in range(2):
+            v = 0.0
+            for d in range(3):
+                x = mid[d] + _wrap_pi(raw[s, d] - mid[d])
+                raw[s, d] = x
+                v += max(lo[d] - x, 0.0) + max(x - hi[d], 0.0)
+            if ndof == 2:
+                v += abs(_wrap_pi(raw[s, 2]))
+            if s == 0 or v < best_v - 1e-12:
+                best_v = v
+                for d in range(3):
+                    out_par[r, d] = min(max(raw[s, d], lo[d]), hi[d])
+        if ndof == 2:
+            out_par[r, 2] = 0.0
+        _params_quat(axes, ndof, out_par[r], out_q[r])

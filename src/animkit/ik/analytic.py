@@ -99,6 +99,16 @@ def _clamp_joint(problem: Problem, k: int, q: NDArray) -> tuple[NDArray, NDArray
     kd = int(problem.kind[k])
     if kd not in (1, 2):
         return np.zeros((*q.shape[:-1], 3)), q
+    if kd == 2:
+        shape = q.shape[:-1]
+        rows = np.ascontiguousarray(q, dtype=np.float64).reshape(-1, 4)
+        par, qq = np.empty((rows.shape[0], 3)), np.empty((rows.shape[0], 4))
+        order = np.array(["XYZ".index(c) for c in problem.orders[k].upper()], dtype=np.int64)
+        _kernels.clamp_euler_rows(
+            rows, order, int(problem.ndof[k]), problem.axes[k], problem.lo[k], problem.hi[k],
+            par, qq,
+        )  # fmt: skip
+        return par.reshape(*shape, 3), qq.reshape(*shape, 4)
     args = (kd, int(problem.ndof[k]), problem.axes[k])
     par = params_from_quats(q, *args, problem.lo[k], problem.hi[k], problem.orders[k])
     return par, quats_from_params(par, *args)

@@ -10,6 +10,8 @@
    same chain (same link offsets and axes), from the same start. Limit: 1 ms per solve.
 2. The built-in humanoid, four effectors (both wrists, both ankles) solved together with DLS
    from the T-pose, targets from random postures within the limits. Limit: 5 ms per solve.
+   Also the share within 1 mm, and the viewer's IK app case: a Solver built for the effector
+   and base picked at run time plus one solve (limit 10 ms per drag).
 3. Analytic legs (both ankles, hip-knee-ankle) over a 10,000-frame motion (the built-in walk
    repeated, feet targets lifted 3 cm) by :func:`animkit.ik.solve_motion`. Limit: 50 ms.
 
@@ -186,6 +188,19 @@ def bench_body(n: int) -> None:
         res, ts = timed(lambda i, s=solver: s.solve(rest, dict(zip(eff, goals[i], strict=True))), n)
         row(f"{method} (Solver)", ts, [r.iterations for r in res], [r.error for r in res],
             [r.converged for r in res], 5.0 if method == "dls" else None)  # fmt: skip
+        print(f"{'  within 1 mm':<34} {100 * np.mean([r.error <= 1e-3 for r in res]):.0f}%")
+    # the viewer's IK app: effector and base picked at run time, one solve per drag
+    header(f"humanoid, IK app drag: Solver built for the picked effector + one solve, {n} targets")
+    for method in ("dls", "ccd", "fabrik"):
+        ik.Solver(sk, ["left_hand"], method=method).solve(rest, {"left_hand": goals[0][0]})
+
+        def drag(i, m=method):
+            s = ik.Solver(sk, ["left_hand"], method=m)
+            return s.solve(rest, {"left_hand": goals[i][0]})
+
+        res, ts = timed(drag, n)
+        row(f"{method} (build + solve)", ts, [r.iterations for r in res],
+            [r.error for r in res], [r.converged for r in res], 10.0)  # fmt: skip
 
 
 def bench_legs() -> None:

@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "screenshots"
 SHARED = HERE.parent.parent / "shared" / "data"
@@ -41,6 +43,7 @@ def main() -> int:
         ("playback", "Motion playback", 1.2),
         ("forward_kinematics", "Forward kinematics", 0.8),
         ("skinning", "Skinning", 1.0),
+        ("inverse_kinematics", "Inverse kinematics", 0.0),
     ]
     try:
         with sync_playwright() as p:
@@ -59,6 +62,14 @@ def main() -> int:
                         viewer.app.twist.value = 120
                         viewer.app.twist_deg = 120
                         viewer.app.update()
+                    if app == "Inverse kinematics":  # DLS raises the right hand from the chest
+                        ik = viewer.app
+                        ik.set_method("dls")
+                        ik.set_base(ik.rest.skeleton.names.index("chest"))
+                        ik.set_target("target", ik.target + np.array([0.35, 0.15, 0.35]))
+                if app == "Inverse kinematics":  # scroll the panel to the app's readout
+                    page.mouse.move(1200, 600)
+                    page.mouse.wheel(0, 3000)
                 time.sleep(6)  # software WebGL: let a few frames settle
                 path = OUT / f"viewer_{stem}.png"
                 page.screenshot(path=str(path))

@@ -32,6 +32,7 @@ EFFECTOR_RGB = (40, 200, 70)  # green, as in the course
 BASE_RGB = (220, 40, 40)  # red
 TARGET_RGB = (230, 60, 230)
 POINTS_RGB = (20, 170, 220)
+MESH_OPACITY = 0.55  # the skin is see-through: the joints and highlights show inside it
 LIFT = 0.05  # display metres between the rest posture's lowest point and the floor
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
@@ -234,7 +235,9 @@ class InverseKinematicsApp(App):
         )
         self.store_btn.on_click(lambda _e: later(self.store_keyframe, delay=0.0))
 
-        self.player: Player = self.add_player(entry, f"/app/ik{entry.uid}", mesh=True)
+        self.player: Player = self.add_player(
+            entry, f"/app/ik{entry.uid}", mesh=True, opacity=MESH_OPACITY
+        )
         self.player.edit = lambda _p: self.posture
         rest_frames = forward_kinematics(self.rest)
         body = self.player.view.body
@@ -261,7 +264,12 @@ class InverseKinematicsApp(App):
 
     def _dot(self, name: str, rgb, size: float, n: int = 1):
         return self.viewer.scene.add_point_cloud(
-            name, np.zeros((n, 3), np.float32), rgb, point_size=size, point_shape="circle"
+            name,
+            np.zeros((n, 3), np.float32),
+            rgb,
+            point_size=size,
+            point_shape="circle",
+            precision="float32",
         )
 
     def _eff(self) -> int:
@@ -518,6 +526,13 @@ class InverseKinematicsApp(App):
         self.solve_ms = (time.perf_counter() - t0) * 1e3
         self.chain_points = pts
         self._points_it, self._points_err = it, err
+
+    def set_target(self, key: str, position, wxyz=None) -> None:
+        """Move a gizmo from code (a script, a test) and solve as its drag would: ``key`` as
+        for :meth:`drag`, ``position`` display metres, ``wxyz`` (default: unchanged)."""
+        g = self.gizmos[key]
+        g.set_pose(position, wxyz)
+        self.drag(key, position, g.wxyz if wxyz is None else wxyz)
 
     def drag(self, key: str, position, wxyz, phase: str = "update") -> None:
         """A gizmo moved (the callback its drags fire): ``key`` is "target", a pinned part

@@ -442,6 +442,9 @@ def jacobian_solve(
         t_old = t[f, 0].copy()
         R_old = R.copy()
         dx = np.zeros(nc)
+        g_prev = np.zeros(nc)
+        d_prev = np.zeros(nc)
+        have_prev = False
         it = 0
         prev = np.inf
         step = 1.0
@@ -481,6 +484,7 @@ def jacobian_solve(
                 q[f] = q_old
                 params[f] = pr_old
                 t[f, 0] = t_old
+                have_prev = False  # restart the conjugate directions
                 if step > 1.0 / 64.0:
                     step *= 0.5
                     _apply_step(dx, step, c_node, c_dof, kind, parent, axes, ndof, lo, hi,
@@ -539,11 +543,23 @@ def jacobian_solve(
                     ):
                         J[:, col] = 0.0
                         g[col] = 0.0
+            d = g
             for _rep in range(3):
                 if method == 0:
-                    jg = J @ g
+                    # steepest descent J^T e made conjugate to the previous step (Polak-Ribiere,
+                    # restarted when a limit joins in): still only products with J and J^T,
+                    # but no longer stalled by the ill-conditioning of position + orientation
+                    d = g.copy()
+                    if have_prev and _rep == 0:
+                        den0 = g_prev @ g_prev
+                        beta = (g @ (g - g_prev)) / den0 if den0 > 0 else 0.0
+                        if beta > 0.0:
+                            d = g + beta * d_prev
+                            if d @ g <= 0.0:
+                                d = g.copy()
+                    jg = J @ d
                     den = jg @ jg
-                    dx = g * ((r @ jg) / den) if den > 0 else g * 0.0
+                    dx = d * ((r @ jg) / den) if den > 0 else d * 0.0
                 else:
                     U, S, Vt = np.linalg.svd(J, full_matrices=False)
                     ur = U.T @ r
@@ -575,6 +591,10 @@ def jacobian_solve(
                             again = True
                 if not again:
                     break
+            if method == 0:
+                g_prev[:] = g
+                d_prev[:] = d
+                have_prev = True
             # cap rotations per step
             big = 0.0
             for col in range(nc):
@@ -690,7 +710,7 @@ def fabrik_solve(
     e_node, e_off, e_w, o_node,
     t, q, params, target, active, o_target, o_active,
     tol, tol_ang, length, max_iter, warm,
-    out_iter, out_err, out_ori,
+    out_iter, out_err, out_ori, out_pts,
 ):  # fmt: skip
     """FABRIK on the joint points of the chains (several effectors: centroids at the joints
     the chains share), joint rotations then rebuilt from the points within each joint's DOF
@@ -742,6 +762,9 @@ def fabrik_solve(
                     out_err[f], out_ori[f])  # fmt: skip
             worst = _max_err(out_err[f], out_ori[f], 0.0)
             total = _sum_err(out_err[f])
+            if it == 0:
+                out_pts[f, :n] = p
+                out_pts[f, n:] = ep
             if total < best - 1e-6 * tol:
                 best = total
                 stale = 0
@@ -751,7 +774,7 @@ def fabrik_solve(
                 e_best[:] = out_err[f]
             else:
                 stale += 1
-            if worst <= tol or it >= max_iter or stale >= 25:
+            if worst <= tol or it >= max_iter or stale >= 10:
                 if stale > 0:  # end on the best iterate
                     q[f] = q_best
                     params[f] = p_best
@@ -812,6 +835,8 @@ def fabrik_solve(
                 nd = math.sqrt(dv[0] ** 2 + dv[1] ** 2 + dv[2] ** 2)
                 for i in range(3):
                     D[x, i] = D[a, i] + (L[x] * dv[i] / nd if nd > 1e-300 else P[x, i] - P[a, i])
+            for x in range(npt):  # the points of this pass, for display
+                out_pts[f, x] = D[x] if pulled[x] else P[x]
             if movroot and pulled[0]:
                 t[f, 0] = D[0]
             # rotations from the points, parents first
@@ -856,3 +881,122 @@ def fabrik_solve(
                                 av, bv, 1)  # fmt: skip
             it += 1
         out_iter[f] = it
+
+
+# --------------------------------------------------------------------------- analytic helpers
+
+
+@njit(**_OPT)
+def qmul_rows(a, b, out):
+    """Hamilton products of ``(N, 4)`` rows: ``out[i] = a[i] * b[i]`` (no normalisation)."""
+    for r in range(out.shape[0]):
+        aw, ax, ay, az = a[r, 0], a[r, 1], a[r, 2], a[r, 3]
+        bw, bx, by, bz = b[r, 0], b[r, 1], b[r, 2], b[r, 3]
+        out[r, 0] = aw * bw - ax * bx - ay * by - az * bz
+        out[r, 1] = aw * bx + ax * bw + ay * bz - az * by
+        out[r, 2] = aw * by - ax * bz + ay * bw + az * bx
+        out[r, 3] = aw * bz + ax * by - ay * bx + az * bw
+
+
+@njit(**_OPT)
+def qrot_rows(q, v, out):
+    """``(N, 3)`` vectors ``v`` rotated by unit quaternions ``q (N, 4)``."""
+    for r in range(out.shape[0]):
+        w, x, y, z = q[r, 0], q[r, 1], q[r, 2], q[r, 3]
+        v0, v1, v2 = v[r, 0], v[r, 1], v[r, 2]
+        t0 = 2.0 * (y * v2 - z * v1)
+        t1 = 2.0 * (z * v0 - x * v2)
+        t2 = 2.0 * (x * v1 - y * v0)
+        out[r, 0] = v0 + w * t0 + (y * t2 - z * t1)
+        out[r, 1] = v1 + w * t1 + (z * t0 - x * t2)
+        out[r, 2] = v2 + w * t2 + (x * t1 - y * t0)
+
+
+@njit(**_OPT)
+def node_frames(parent, q, t, wq, wp):
+    """World orientations ``wq (F, n, 4)`` and positions ``wp (F, n, 3)`` from local rotations
+    ``q (F, n, 4)`` and translations ``t (F, n, 3)``, parents before children."""
+    one_q = np.empty((1, 4))
+    one_v = np.empty((1, 3))
+    for f in range(q.shape[0]):
+        for k in range(parent.shape[0]):
+            a = parent[k]
+            if a < 0:
+                wq[f, k] = q[f, k]
+                wp[f, k] = t[f, k]
+            else:
+                qmul_rows(wq[f, a : a + 1], q[f, k : k + 1], one_q)
+                wq[f, k] = one_q[0]
+                qrot_rows(wq[f, a : a + 1], t[f, k : k + 1], one_v)
+                for i in range(3):
+                    wp[f, k, i] = wp[f, a, i] + one_v[0, i]
+
+
+@njit(**_OPT)
+def _wrap_pi(a):
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(**_OPT)
+def clamp_euler_rows(q, order, ndof, axes, lo, hi, out_par, out_q):
+    """Project local rotations ``q (N, 4)`` onto an Euler joint (kind 2): the intrinsic
+    angles of ``order`` (3 axis indices; Bernardes & Viollet's direct method, as
+    :func:`animkit.rotations.quat_to_euler`), of the two equivalent triples the one nearest
+    the box ``lo``/``hi``, clamped; ``out_par (N, 3)`` the angles, ``out_q (N, 4)`` the
+    rotation they give (:func:`animkit.ik.problem.params_from_quats` in one loop)."""
+    i, j, k = order[2], order[1], order[0]  # extrinsic working sequence (reversed)
+    proper = i == k
+    if proper:
+        k = 3 - i - j
+    sign = float((i - j) * (j - k) * (k - i) // 2)
+    mid = np.zeros(3)
+    for d in range(3):
+        if np.isfinite(lo[d]) and np.isfinite(hi[d]):
+            mid[d] = 0.5 * (lo[d] + hi[d])
+    raw = np.empty((2, 3))
+    for r in range(q.shape[0]):
+        n = math.sqrt(q[r, 0] ** 2 + q[r, 1] ** 2 + q[r, 2] ** 2 + q[r, 3] ** 2)
+        w = q[r, 0] / n
+        qi, qj, qk = q[r, 1 + i] / n, q[r, 1 + j] / n, q[r, 1 + k] / n * sign
+        if proper:
+            a, b, c, dd = w, qi, qj, qk
+        else:
+            a, b, c, dd = w - qj, qi + qk, qj + w, qk - qi
+        t2 = 2.0 * math.atan2(math.hypot(c, dd), math.hypot(a, b))
+        hs = math.atan2(b, a)
+        hd = math.atan2(dd, c)
+        lock0 = abs(t2) < 1e-7
+        lockpi = abs(t2 - math.pi) < 1e-7
+        first = hs - hd
+        third = hs + hd
+        if lock0 or lockpi:
+            first = 0.0
+        if lock0:
+            third = 2.0 * hs
+        elif lockpi:
+            third = 2.0 * hd
+        if not proper:
+            third = third * sign
+            t2 = t2 - 0.5 * math.pi
+        raw[0, 0] = _wrap_pi(third)
+        raw[0, 1] = t2
+        raw[0, 2] = _wrap_pi(first)
+        raw[1, 0] = raw[0, 0] + math.pi
+        raw[1, 2] = raw[0, 2] + math.pi
+        raw[1, 1] = -raw[0, 1] if proper else math.pi - raw[0, 1]
+        best_v = np.inf
+        for s in range(2):
+            v = 0.0
+            for d in range(3):
+                x = mid[d] + _wrap_pi(raw[s, d] - mid[d])
+                raw[s, d] = x
+                v += max(lo[d] - x, 0.0) + max(x - hi[d], 0.0)
+            if ndof == 2:
+                v += abs(_wrap_pi(raw[s, 2]))
+            if s == 0 or v < best_v - 1e-12:
+                best_v = v
+                for d in range(3):
+                    out_par[r, d] = min(max(raw[s, d], lo[d]), hi[d])
+        if ndof == 2:
+            out_par[r, 2] = 0.0
+        _params_quat(axes, ndof, out_par[r], out_q[r])

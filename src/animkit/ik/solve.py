@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..body import body_root
 from ..motion import Motion, Posture
 from . import _kernels
 from .analytic import effector_errors, solve_analytic
@@ -29,6 +30,7 @@ from .problem import (
     check_orientations,
     check_targets,
     make_state,
+    posture_body_root,
 )
 
 __all__ = ["DEFAULT_ITERATIONS", "METHODS", "IKResult", "Solver", "solve", "solve_motion"]
@@ -60,6 +62,11 @@ class IKResult:
             effectors with one.
         tolerance: the tolerance used (skeleton units).
         method: the method used.
+        points: ``"fabrik"`` only: ``(P, 3)`` world positions of the joint points of its last
+            forward/backward pass (before the rotations were rebuilt from them, so they may
+            break a hinge or a limit that the posture keeps), for display; None otherwise.
+        point_names: the ``P`` names of ``points``: the joints of the chains (every ancestor
+            of an effector, parents first), then the effectors.
     """
 
     posture: Posture
@@ -69,6 +76,8 @@ class IKResult:
     orientation_errors: dict[str, float] = field(default_factory=dict)
     tolerance: float = 0.0
     method: str = "dls"
+    points: NDArray[np.float64] | None = None
+    point_names: tuple[str, ...] = ()
 
     @property
     def error(self) -> float:
@@ -234,6 +243,7 @@ def _run(
     warm: bool,
     pole: NDArray | None,
     unbend: bool = True,
+    points: NDArray | None = None,
 ) -> tuple[NDArray, NDArray, NDArray]:
     if method != "analytic":
         if unbend:
@@ -250,7 +260,7 @@ def _run(
     if method == "ccd":
         return solve_ccd(problem, state, **kw)
     if method == "fabrik":
-        return solve_fabrik(problem, state, **kw)
+        return solve_fabrik(problem, state, points=points, **kw)
     return solve_jacobian(problem, state, method=method, **kw)
 
 
@@ -267,7 +277,15 @@ def _score(err: NDArray, ori: NDArray, problem: Problem) -> NDArray:
     return np.sum(np.maximum(err, 0.0), -1) + problem.length * np.sum(np.maximum(ori, 0.0), -1)
 
 
-def _retry(problem, state, it, err, ori, method, tol, max_iter, pole):
+def _new_points(problem: Problem, nf: int, method: str) -> NDArray | None:
+    return (
+        np.zeros((nf, len(problem.nodes) + problem.num_effectors, 3))
+        if method == "fabrik"
+        else None
+    )
+
+
+def _retry(problem, state, it, err, ori, method, tol, max_iter, pole, points=None):
     """Frames that did not converge (a straight limb on its hinge limit is the usual reason):
     bend the hinges to the target distance, aim the limbs, run again from there and keep
     whichever of the two results is closer. Works on ``state`` in place."""
@@ -280,15 +298,72 @@ def _retry(problem, state, it, err, ori, method, tol, max_iter, pole):
     todo = err[bad] > tol
     if not _bend_to_distance(problem, sub, todo):
         return it, err, ori
-    it2, err2, ori2 = _run(problem, sub, method, tol, max_iter, False, pole, False)
+    pts = _new_points(problem, bad.size, method)
+    it2, err2, ori2 = _run(problem, sub, method, tol, max_iter, False, pole, False, pts)
     better = _score(err2, ori2, problem) < _score(err[bad], ori[bad], problem)
     take = bad[better]
+    if points is not None and pts is not None:
+        points[take] = pts[better]
     for k, v in vars(state).items():
         v[take] = getattr(sub, k)[better]
     it, err, ori = it.copy(), err.copy(), ori.copy()
     it[bad] += it2
     err[take], ori[take] = err2[better], ori2[better]
     return it, err, ori
+
+
+#: Perturbed restarts tried for a single posture that is still stuck after :func:`_retry`.
+RESTARTS = 6
+
+
+def _copy_state(state: State) -> State:
+    return State(**{k: np.array(v) for k, v in vars(state).items()})
+
+
+def _perturb(problem: Problem, state: State, rng: np.random.Generator, sigma: float) -> None:
+    """Shake the chain joints of ``state`` (frame 0) in place: Euler and hinge angles by
+    ``N(0, sigma)`` radians, clamped to the limits; free balls (the root's orientation with
+    ``move_root`` too) by a rotation vector of the same spread. The root position stays."""
+    from ..rotations import quat_from_rotvec, quat_mul
+
+    used = problem.mask.any(axis=0)
+    for k in np.nonzero(used & (problem.kind > 0))[0]:
+        kd, nd = int(problem.kind[k]), int(problem.ndof[k])
+        if kd in (1, 2):
+            v = state.params[0, k, :nd] + rng.normal(0.0, sigma, nd)
+            state.params[0, k, :nd] = np.clip(v, problem.lo[k, :nd], problem.hi[k, :nd])
+        else:
+            s = 0.5 * sigma if problem.parent[k] < 0 else sigma
+            state.q[0, k] = quat_mul(state.q[0, k], quat_from_rotvec(rng.normal(0.0, s, 3)))
+
+
+def _restart(problem, init, state, it, err, ori, method, tol, max_iter, pole, points=None):
+    """A single posture still short of its targets (stuck on joint limits, a local minimum of
+    the chains pulling against each other): run again from perturbed copies of the start
+    (fixed seed, so results stay deterministic) and keep the best, within what is left of the
+    iteration budget. Works on ``state`` in place; returns the new ``(it, err, ori)``."""
+    if method == "analytic" or max_iter <= 1:
+        return it, err, ori
+    rng = np.random.default_rng(8)
+    best = float(_score(err, ori, problem)[0])
+    used = int(it[0])
+    for attempt in range(RESTARTS):
+        if _reached(problem, err, ori, tol) or used >= max_iter:
+            break
+        sub = _copy_state(init)
+        _perturb(problem, sub, rng, 0.3 + 0.15 * attempt)
+        pts = _new_points(problem, 1, method)
+        it2, err2, ori2 = _run(problem, sub, method, tol, max_iter - used, False, pole, True, pts)
+        used += int(it2[0])
+        score = float(_score(err2, ori2, problem)[0])
+        if score < best * (1.0 - 1e-6) - 1e-12:
+            best = score
+            if points is not None and pts is not None:
+                points[...] = pts
+            for k, v in vars(state).items():
+                v[...] = getattr(sub, k)
+            err, ori = err2, ori2
+    return np.array([used]), err, ori
 
 
 class Solver:
@@ -323,17 +398,27 @@ class Solver:
                 f"orientations: method={self.method!r} takes position targets only; use dls, "
                 "pinv, jacobian_transpose or analytic"
             )
-        self.problem = build_problem(
-            skeleton,
-            names,
-            base=base,
-            weights=weights,
-            orientations=dict.fromkeys(oris, None),
-            move_root=move_root,
+        self._build = dict(
+            base=base, weights=weights, orientations=dict.fromkeys(oris, None), move_root=move_root
         )
+        self._problems = {0: build_problem(skeleton, names, **self._build)}
         self.tolerance = _check_tolerance(tolerance, skeleton.height())
         self.max_iterations = _check_iterations(max_iterations, self.method)
         self._oris = oris
+
+    @property
+    def problem(self) -> Problem:
+        """The prepared problem for postures whose body is carried by the root joint."""
+        return self._problems[0]
+
+    def _problem_for(self, posture: Posture) -> Problem:
+        """The problem for ``posture``'s body root (Bandai-like skeletons: the ``Hips`` under a
+        static ``joint_Root`` are the root), built once per body root."""
+        p0 = self._problems[0]
+        b = posture_body_root(p0.skeleton, posture.translations)
+        if b not in self._problems:
+            self._problems[b] = build_problem(p0.skeleton, p0.names, body=b, **self._build)
+        return self._problems[b]
 
     def solve(
         self,
@@ -348,7 +433,7 @@ class Solver:
         construction."""
         if not isinstance(posture, Posture):
             raise IKError(f"posture: expected an animkit.Posture, got {type(posture).__name__}")
-        p = self.problem
+        p = self._problem_for(posture)
         if posture.skeleton is not p.skeleton and not posture.skeleton.is_equivalent(p.skeleton):
             raise IKError("posture: its skeleton is not the one this Solver was built for")
         if not isinstance(targets, Mapping):
@@ -381,8 +466,12 @@ class Solver:
             oa,
             with_params=self.method != "analytic",
         )
-        it, err, ori = _run(p, state, self.method, self.tolerance, mi, False, pl)
-        it, err, ori = _retry(p, state, it, err, ori, self.method, self.tolerance, mi, pl)
+        init = _copy_state(state)
+        pts = _new_points(p, 1, self.method)
+        tol = self.tolerance
+        it, err, ori = _run(p, state, self.method, tol, mi, False, pl, True, pts)
+        it, err, ori = _retry(p, state, it, err, ori, self.method, tol, mi, pl, pts)
+        it, err, ori = _restart(p, init, state, it, err, ori, self.method, tol, mi, pl, pts)
         rot = np.array(posture.rotations)
         rot[p.nodes] = state.q[0]
         root = state.t[0, 0] if p.movroot and p.nodes[0] == 0 else posture.root_position
@@ -390,7 +479,11 @@ class Solver:
         errors = {n: float(err[0, e]) for e, n in enumerate(p.names)}
         oerr = {n: float(ori[0, e]) for e, n in enumerate(p.names) if oa[0, e]}
         ok = _reached(p, err, ori, self.tolerance)
-        return IKResult(out, ok, int(it[0]), errors, oerr, self.tolerance, self.method)
+        names = (*(p.skeleton.names[k] for k in p.nodes), *p.names)
+        return IKResult(
+            out, ok, int(it[0]), errors, oerr, self.tolerance, self.method,
+            None if pts is None else pts[0], names if pts is not None else (),
+        )  # fmt: skip
 
 
 def solve(
@@ -491,7 +584,13 @@ def solve_motion(
         raise IKError(f"orientations: method={method!r} takes position targets only")
     sk = motion.skeleton
     p = build_problem(
-        sk, names, base=base, weights=weights, orientations=orientations, move_root=move_root
+        sk,
+        names,
+        base=base,
+        weights=weights,
+        orientations=orientations,
+        move_root=move_root,
+        body=body_root(motion),
     )
     nf = motion.num_frames
     tg = check_targets(names, targets, nf)

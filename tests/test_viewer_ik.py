@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from animkit.ik import METHODS
 from animkit.viewer import start
-from animkit.viewer.apps.inverse_kinematics import MODES, fabrik_points, limb_ends
+from animkit.viewer.apps.inverse_kinematics import MODES, limb_ends
 
 APP = "Inverse kinematics"
 
@@ -193,44 +193,32 @@ def test_pinned_hands_and_feet_pose_a_keyframe(viewer):
 
 
 def test_fabrik_points_mode(viewer):
+    """The library's FABRIK joint points drawn alone: the effector's point on the target, each
+    link as long as the bone between those joints in the rest pose, the base point kept."""
     app = viewer.app
     sk = app.rest.skeleton
     app.set_effector(sk.names.index("left_hand"))
     app.set_mode(MODES[2])
-    assert not app.player.view.node.visible or not app.player.view.joints_h.visible
-    chain = sk.chain(app.effector)
-    rest = display(app, fk(app.rest)[0])[list(chain)]
+    assert not app.player.view.joints_h.visible and app.points_h.visible
+    rest = display(app, fk(app.rest)[0])
     target = display(app, fk(bent(app, "left"))[0][app.effector])
-    app.drag("target", target, app.target_wxyz)
-    pts = app.chain_points
+    app.set_target("target", target)
+    pts, links = app.chain_points, app.chain_links
     assert np.linalg.norm(pts[-1] - target) < 1e-3
-    assert np.allclose(
-        np.linalg.norm(np.diff(pts, axis=0), axis=1),
-        np.linalg.norm(np.diff(rest, axis=0), axis=1),
+    names = (
+        app.solver(("left_hand",), False, "fabrik")
+        .solve(app.rest, {"left_hand": app.to_file(target)})
+        .point_names
     )
-    assert np.allclose(pts[0], rest[0])
-    assert "FABRIK points" in app.info_md.content
+    assert len(links) == len(names) - 1  # a chain: every point but the first has a parent
+    for a, b in links:
+        ja, jb = sk.names.index(names[a]), sk.names.index(names[b])
+        want = np.linalg.norm(rest[jb] - rest[ja])
+        assert np.linalg.norm(pts[b] - pts[a]) == pytest.approx(want, abs=1e-6)
+    assert np.allclose(pts[app._points_base], rest[0], atol=1e-6)  # the root, the base
+    assert readout_mm(app) < 1.0 and "FABRIK points" in app.info_md.content
+    assert np.allclose(app.links_h.points[:, 1], pts[links[:, 1]], atol=2e-3)
     assert not viewer.errors
-
-
-def test_fabrik_points_against_brute_force():
-    rng = np.random.default_rng(7)
-    steps = rng.normal(size=(6, 3))
-    pts = np.concatenate([[np.zeros(3)], np.cumsum(steps, axis=0)])
-    lengths = np.linalg.norm(steps, axis=1)
-    total = lengths.sum()
-    for _ in range(5):  # reachable: within 60% of the reach
-        d = rng.normal(size=3)
-        target = d / np.linalg.norm(d) * total * rng.uniform(0.1, 0.6)
-        out, it, err = fabrik_points(pts, target, tolerance=1e-6, max_iterations=200)
-        assert np.linalg.norm(out[-1] - target) < 1e-6 and err < 1e-6 and it >= 1
-        assert np.allclose(np.linalg.norm(np.diff(out, axis=0), axis=1), lengths)
-        assert np.allclose(out[0], 0.0)
-    far = np.array([3.0, -4.0, 12.0]) * total  # unreachable: the straight chain towards it
-    out, it, err = fabrik_points(pts, far, tolerance=1e-6)
-    u = far / np.linalg.norm(far)
-    assert np.allclose(out, np.concatenate([[0.0], np.cumsum(lengths)])[:, None] * u)
-    assert err == pytest.approx(np.linalg.norm(far) - total)
 
 
 def test_limb_ends_by_name():

@@ -79,54 +79,6 @@ def limb_ends(names: Sequence[str]) -> dict[str, str]:
     return {k: out[k] for k in sorted(out)}
 
 
-def fabrik_points(
-    points: NDArray,
-    target: Sequence[float],
-    *,
-    tolerance: float,
-    max_iterations: int = 10,
-) -> tuple[NDArray, int, float]:
-    """FABRIK on joint points alone (no rotations): the chain ``points`` ``(N, 3)`` from the
-    fixed base ``points[0]`` to the effector ``points[-1]`` keeps its segment lengths while the
-    effector is pulled onto ``target`` by backward (effector to base) and forward passes.
-
-    Returns (points ``(N, 3)``, iterations, distance from the target), in the points' units.
-    An unreachable target gives the chain stretched straight towards it (one iteration).
-    """
-    p = np.array(points, dtype=float)
-    t = np.asarray(target, dtype=float)
-    if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2:
-        raise AnimkitError(f"points: expected an (N >= 2, 3) chain, got shape {p.shape}")
-    if not np.all(np.isfinite(t)) or t.shape != (3,):
-        raise AnimkitError(f"target: expected a finite (3,) position, got {t!r}")
-    lengths = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    base = p[0].copy()
-    reach = t - base
-    dist = float(np.linalg.norm(reach))
-    if dist >= lengths.sum():  # unreachable: straight towards the target
-        u = reach / dist if dist > 0 else np.array([0.0, 1.0, 0.0])
-        p = base + u * np.concatenate([[0.0], np.cumsum(lengths)])[:, None]
-        return p, 1, float(np.linalg.norm(p[-1] - t))
-
-    def toward(a: NDArray, b: NDArray, length: float) -> NDArray:
-        d = a - b
-        n = np.linalg.norm(d)
-        return b + (d / n if n > 1e-12 else np.array([0.0, 1.0, 0.0])) * length
-
-    err = float(np.linalg.norm(p[-1] - t))
-    it = 0
-    while it < max_iterations and err > tolerance:
-        it += 1
-        p[-1] = t
-        for i in range(len(p) - 2, -1, -1):
-            p[i] = toward(p[i], p[i + 1], lengths[i])
-        p[0] = base
-        for i in range(len(p) - 1):
-            p[i + 1] = toward(p[i + 1], p[i], lengths[i])
-        err = float(np.linalg.norm(p[-1] - t))
-    return p, it, err
-
-
 # ---------------------------------------------------------------------- the app
 
 
@@ -175,7 +127,10 @@ class InverseKinematicsApp(App):
         self.solve_ms = 0.0
         self.pins: dict[str, NDArray] = {}
         self.keyframes: list[Posture] = []
-        self.chain_points: NDArray | None = None
+        self.chain_points: NDArray | None = None  # FABRIK points mode, display metres
+        self.chain_links = np.zeros((0, 2), dtype=int)
+        self._points_base = 0
+        self._points_it, self._points_err = 0, 0.0
         self.message = ""
         self._entry_uid: int | None = None
         self._solvers: dict[tuple, Solver] = {}
@@ -448,17 +403,21 @@ class InverseKinematicsApp(App):
 
     # ------------------------------------------------------------------ solving
 
-    def solver(self, effectors: tuple[str, ...], oriented: bool) -> Solver:
-        """The prepared :class:`animkit.ik.Solver` for these effectors, base and method."""
+    def solver(
+        self, effectors: tuple[str, ...], oriented: bool, method: str | None = None
+    ) -> Solver:
+        """The prepared :class:`animkit.ik.Solver` for these effectors, the base and the
+        method (default: the chosen one)."""
         sk = self._entry().skeleton
+        method = method or self.method
         base = None if self.base is None or len(effectors) > 1 else sk.names[self.base]
-        key = (effectors, base, self.method, oriented)
+        key = (effectors, base, method, oriented)
         s = self._solvers.get(key)
         if s is None:
             s = Solver(
                 sk,
                 effectors,
-                method=self.method,
+                method=method,
                 base=base,
                 orientations=effectors if oriented else None,
             )
@@ -508,24 +467,43 @@ class InverseKinematicsApp(App):
         return result
 
     def _solve_points(self) -> None:
+        """The library's FABRIK (``method="fabrik"``) from the current posture; its joint
+        points of the last pass (:attr:`animkit.ik.IKResult.points`) are drawn alone, each
+        linked to its parent joint's point."""
         sk = self._entry().skeleton
-        base = 0 if self.base is None else self.base
-        chain = sk.chain(self._eff(), base)
-        if len(chain) < 2:
-            self.message = f"{sk.names[self._eff()]!r} is the base: pick a joint below it."
+        eff = sk.names[self._eff()]
+        if self.target is None:
+            self.target = self.joint_positions()[self._eff()].copy()
+        t0 = time.perf_counter()
+        try:
+            res = self.solver((eff,), False, "fabrik").solve(
+                self.posture, {eff: self.to_file(self.target)}
+            )
+        except AnimkitError as exc:
+            self.message = str(exc)
             self.chain_points = None
             return
-        if self.chain_points is None or len(self.chain_points) != len(chain):
-            self.chain_points = self.joint_positions(self.rest)[list(chain)]
-        if self.target is None:
-            self.target = self.chain_points[-1].copy()
-        t0 = time.perf_counter()
-        pts, it, err = fabrik_points(
-            self.chain_points, self.target, tolerance=1e-4 * 1.7, max_iterations=10
-        )
         self.solve_ms = (time.perf_counter() - t0) * 1e3
-        self.chain_points = pts
-        self._points_it, self._points_err = it, err
+        self.posture = res.posture  # hidden; the next solve starts from it
+        if res.points is None:
+            self.message = "this solver gives no FABRIK points"
+            self.chain_points = None
+            return
+        self.chain_points = self.to_display(res.points)
+        first: dict[str, int] = {}
+        for k, n in enumerate(res.point_names):
+            first.setdefault(n, k)
+        links = []
+        for k, n in enumerate(res.point_names):
+            parent = int(sk.parents[sk.index(n)])
+            if parent >= 0 and sk.names[parent] in first and first[sk.names[parent]] != k:
+                links.append((first[sk.names[parent]], k))
+        self.chain_links = np.array(links, dtype=int).reshape(-1, 2)
+        base = sk.names[0 if self.base is None else self.base]
+        self._points_base = first.get(base, 0)
+        self._points_it, self._points_err = res.iterations, res.error * self.scale
+        if self.message.startswith("method="):
+            self.message = ""
 
     def set_target(self, key: str, position, wxyz=None) -> None:
         """Move a gizmo from code (a script, a test) and solve as its drag would: ``key`` as
@@ -568,9 +546,12 @@ class InverseKinematicsApp(App):
         if points and self.chain_points is not None:
             ch = self.chain_points
             self.points_h.points = ch.astype(np.float32)
-            self.links_h.points = np.stack([ch[:-1], ch[1:]], axis=1).astype(np.float32)
+            if len(self.chain_links):
+                segs = np.stack([ch[self.chain_links[:, 0]], ch[self.chain_links[:, 1]]], axis=1)
+                self.links_h.points = segs.astype(np.float32)
             self.eff_h.points = ch[-1:].astype(np.float32)
-            self.base_h.points = ch[:1].astype(np.float32)
+            b = self._points_base
+            self.base_h.points = ch[b : b + 1].astype(np.float32)
         else:
             self.eff_h.points = pos[eff : eff + 1].astype(np.float32)
             self.base_h.points = pos[base : base + 1].astype(np.float32)

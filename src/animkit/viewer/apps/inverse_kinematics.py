@@ -205,7 +205,7 @@ class InverseKinematicsApp(App):
         self.points_h = self.own(self._dot("/app/ik_points", POINTS_RGB, 0.05, max(n, 1)))
         self.links_h = self.own(
             scene.add_line_segments(
-                "/app/ik_links", np.zeros((max(n - 1, 1), 2, 3)), POINTS_RGB, thickness=4.0
+                "/app/ik_links", np.zeros((max(n - 1, 1), 2, 3)), POINTS_RGB, thickness=0.012
             )
         )
         self.gizmos: dict[str, object] = {}

@@ -13,6 +13,21 @@ from __future__ import annotations
 from .problem import IKError
 from .solve import DEFAULT_ITERATIONS, METHODS, IKResult, Solver, solve, solve_motion
 
+
+def warm_up() -> None:
+    """Compile every method's kernels now (numba compiles on first use, then keeps them on
+    disk): one small solve per method on the built-in humanoid. Interactive programs call it
+    in a background thread at start so that the first drag does not wait for the compiler."""
+    from ..data import humanoid_skeleton
+    from ..motion import Posture
+
+    sk = humanoid_skeleton()
+    rest = Posture.rest(sk)
+    target = rest.joint_positions()[sk.index("left_hand")] + [0.0, -0.1, 0.05]
+    for method in METHODS:
+        solve(rest, {"left_hand": target}, method=method, max_iterations=3)
+
+
 __all__ = [
     "DEFAULT_ITERATIONS",
     "METHODS",
@@ -21,4 +36,5 @@ __all__ = [
     "Solver",
     "solve",
     "solve_motion",
+    "warm_up",
 ]

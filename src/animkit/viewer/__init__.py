@@ -70,6 +70,10 @@ def serve(files=(), **kw) -> None:
         signal.signal(signal.SIGTERM, interrupted)
     viewer = start(files, **kw)
     print(f"animkit viewer: {viewer.url}  (Ctrl+C to stop)", flush=True)
+    # compile the IK kernels while the user looks around (first use would wait for numba)
+    from ..ik import warm_up
+
+    threading.Thread(target=warm_up, name="animkit-ik-warm-up", daemon=True).start()
     try:
         while True:
             time.sleep(1.0)

@@ -74,10 +74,26 @@ def test_character_api(shared_data):
     batch = fox.skin(m)[0]
     assert batch.shape == (len(m), 1728, 3)
     assert np.allclose(batch[5], fox.skin(m.posture(5))[0], atol=1e-9)
-    lbs, nrm = fox.skin(m.posture(3), normals=True)[0]
+    _, nrm = fox.skin(m.posture(3), normals=True)[0]
     assert np.allclose(np.linalg.norm(nrm, axis=-1), 1.0)
-    dqs = fox.skin(m.posture(3), method="dqs")[0]
-    assert np.abs(dqs - lbs).max() < 0.1 * np.ptp(rest, axis=0).max()
+
+
+def test_dqs_matches_blender_preserve_volume(shared_data):
+    """DQS against Blender's armature modifier with Preserve Volume (CesiumMan, 3 times): to
+    1e-4 of the model's size, where Blender's own LBS of the same frames differs by 1e-2 (so
+    LBS would fail this test)."""
+    ref = json.loads(
+        (shared_data / "reference/gltf_skinning_blender_dqs/CesiumMan_dqs.json").read_text()
+    )
+    char = load_quiet(shared_data / MODELS["CesiumMan"])
+    clip = char.motions[ref["clip_index"]]
+    for k, t in enumerate(ref["times"]):
+        theirs = np.asarray(ref["meshes"][0]["positions"][k]).reshape(-1, 3)
+        size = np.ptp(theirs, axis=0).max()
+        ours = char.skin(clip.posture_at(t), method="dqs")[0]
+        assert np.abs(ours - theirs).max() < 1e-4 * size, t
+        lbs = char.skin(clip.posture_at(t))[0]
+        assert np.abs(lbs - theirs).max() > 5e-3 * size  # the reference tells the two apart
 
 
 @pytest.mark.parametrize("name", [*list(MODELS), "rig_transfer"])
@@ -122,7 +138,8 @@ def test_bvh_played_on_skinned_mesh(shared_data):
     """delfem2's mesh carries the CMU joint names: a CMU BVH binds to it by name."""
     char = load_quiet(shared_data / "gltf/delfem2/rig_transfer_from_bvh.glb")
     walk = animkit.load(shared_data / "bvh/cmu_cgspeed_delfem2/walk.bvh")
-    bound = char.bind(walk)
+    with pytest.warns(AnimkitWarning, match=r"1 of 32 joints .* rest pose: walk$"):
+        bound = char.bind(walk)  # the rig's scene root node 'walk' is no BVH joint
     assert bound.skeleton is char.skeleton and bound.num_frames == walk.num_frames
     verts = char.skin(bound[::40])[0]
     assert np.all(np.isfinite(verts))
@@ -291,10 +308,13 @@ def test_sparse_normalized_and_many_influences(tmp_path):
     buf += (
         np.array([3], np.uint16).tobytes() + b"\x00\x00" + np.array([2, 2, 0], np.float32).tobytes()
     )
-    # normalized ubyte weights in a second set (all zero) and a JOINTS_1
+    # normalized ubyte weights in a second set (nonzero: 51/255 = 0.2 on joint 1 of every
+    # vertex, 0 elsewhere) and a JOINTS_1 naming joint 1
     w8 = np.zeros((4, 4), np.uint8)
-    w8[:, 0] = 0
-    buf += w8.tobytes() + np.zeros((4, 4), np.uint8).tobytes()
+    w8[:, 0] = 51
+    j8 = np.zeros((4, 4), np.uint8)
+    j8[:, 0] = 1
+    buf += w8.tobytes() + j8.tobytes()
     doc["buffers"][0] = {
         "byteLength": len(buf),
         "uri": "data:application/octet-stream;base64," + base64.b64encode(bytes(buf)).decode(),
@@ -323,10 +343,19 @@ def test_sparse_normalized_and_many_influences(tmp_path):
         {"bufferView": n + 3, "componentType": 5121, "count": 4, "type": "VEC4"},
     ]
     doc["meshes"][0]["primitives"][0]["attributes"].update({"WEIGHTS_1": na, "JOINTS_1": na + 1})
-    char = read_gltf(_write(tmp_path, doc))
+    with pytest.warns(AnimkitWarning, match="renormalised"):  # 1.0 + 0.2 per vertex
+        char = read_gltf(_write(tmp_path, doc))
     sm = char.meshes[0]
     assert sm.bone_indices.shape == (4, 8)  # both sets kept
     assert np.allclose(sm.mesh.vertices[3], [2, 2, 0])
+    # decoded: set 0 gives weight 1 to joint 0 (vertices 0, 1) or joint 1 (vertices 2, 3),
+    # set 1 adds 51/255 to joint 1; renormalised by the sum 1 + 0.2
+    dense = np.zeros((4, 2))
+    for v in range(4):
+        for b, w in zip(sm.bone_indices[v], sm.bone_weights[v], strict=True):
+            dense[v, sm.joints[b]] += w
+    expected = np.array([[1.0, 0.2], [1.0, 0.2], [0.0, 1.2], [0.0, 1.2]]) / 1.2
+    assert np.allclose(dense, expected, atol=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -553,7 +582,7 @@ def test_undecodable_texture_warns_and_keeps_the_colour(tmp_path):
     doc, _, _ = _textured_mini(
         tmp_path, {"uri": "data:image/png;base64," + base64.b64encode(b"not a png").decode()}
     )
-    with pytest.warns(AnimkitWarning, match=r"images\[0\] cannot be decoded"):
+    with pytest.warns(AnimkitWarning, match=r"image cannot be decoded.*\(images\[0\]\)"):
         mesh = read_gltf(_write(tmp_path, doc)).meshes[0].mesh
     assert mesh.material.texture is None
     assert np.allclose(mesh.material.base_color, [0.5, 0.25, 1.0, 0.75])
@@ -561,7 +590,7 @@ def test_undecodable_texture_warns_and_keeps_the_colour(tmp_path):
 
 def test_bad_material_names_the_field(tmp_path):
     doc, _, _ = _textured_mini(tmp_path, {"uri": "missing.png"})
-    with pytest.warns(AnimkitWarning, match=r"images\[0\]\.uri.*missing.png"):
+    with pytest.warns(AnimkitWarning, match=r"texture not read.*missing.png.*\(images\[0\]\)"):
         assert read_gltf(_write(tmp_path, doc)).meshes[0].mesh.material.texture is None
     doc, _, _ = _textured_mini(tmp_path, {})
     with pytest.raises(ParseError, match=r"images\[0\]"):
@@ -613,3 +642,271 @@ def test_warnings_are_grouped_by_kind(tmp_path):
     weights = next(x for x in lines if "renormalised" in x)
     assert f"{3 * n} x" in weights
     assert any("channels skipped" in x for x in lines)
+
+
+# ------------------------------------------------------------ joint scales -> BVH (robot)
+
+
+def _robot_gltf(path, *, varying=False):
+    """A 5-joint arm whose joints carry scales (a constant 99 on the base, keyed; a constant
+    non-uniform (1, 2, 1) on the last joint above a leaf), rotating about several axes; with
+    ``varying`` the base's scale keys go from 99 to 50."""
+    from scipy.spatial.transform import Rotation
+
+    times = np.arange(7, dtype=np.float32) / 30.0
+    rot_a = Rotation.from_euler("zx", np.stack([40 * np.sin(9 * times), 25 * times], 1), True)
+    rot_b = Rotation.from_euler("y", (80 * times)[:, None], True)
+    scale = np.full((len(times), 3), 99.0, np.float32)
+    if varying:
+        scale[:, :] = np.linspace(99.0, 50.0, len(times))[:, None]
+    blobs = {
+        "pos": np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0]], np.float32),
+        "joints": np.zeros((3, 4), np.uint8),
+        "weights": np.array([[1, 0, 0, 0]] * 3, np.float32),
+        "ibm": np.stack([np.eye(4)] * 5).astype(np.float32),
+        "times": times,
+        "rot_a": rot_a.as_quat().astype(np.float32),
+        "rot_b": rot_b.as_quat().astype(np.float32),
+        "scale": scale,
+        "ind": np.array([0, 1, 2, 0], np.uint16),
+    }
+    views, accessors, buf = [], [], b""
+    kinds = {
+        "pos": ("VEC3", 5126),
+        "joints": ("VEC4", 5121),
+        "weights": ("VEC4", 5126),
+        "ibm": ("MAT4", 5126),
+        "times": ("SCALAR", 5126),
+        "rot_a": ("VEC4", 5126),
+        "rot_b": ("VEC4", 5126),
+        "scale": ("VEC3", 5126),
+        "ind": ("SCALAR", 5123),
+    }
+    index = {}
+    for key, arr in blobs.items():
+        data = arr.tobytes()
+        views.append({"buffer": 0, "byteOffset": len(buf), "byteLength": len(data)})
+        kind, ctype = kinds[key]
+        acc = {"bufferView": len(views) - 1, "componentType": ctype, "type": kind}
+        acc["count"] = len(arr) if key != "ind" else 3
+        if key == "times":
+            acc.update(min=[float(times.min())], max=[float(times.max())])
+        accessors.append(acc)
+        index[key] = len(accessors) - 1
+        buf += data + b"\x00" * ((-len(data)) % 4)
+    doc = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 5]}],
+        "nodes": [
+            {"name": "base", "children": [1], "scale": [99, 99, 99]},
+            {"name": "arm", "translation": [0, 0.01, 0], "children": [2]},
+            {"name": "fore", "translation": [0, 0.012, 0.002], "children": [3]},
+            {"name": "wrist", "translation": [0.003, 0.01, 0], "children": [4], "scale": [1, 2, 1]},
+            {"name": "tip", "translation": [0, 0.004, 0.001]},
+            {"name": "skin", "mesh": 0, "skin": 0},
+        ],
+        "meshes": [
+            {
+                "primitives": [
+                    {
+                        "attributes": {
+                            "POSITION": index["pos"],
+                            "JOINTS_0": index["joints"],
+                            "WEIGHTS_0": index["weights"],
+                        },
+                        "indices": index["ind"],
+                    }
+                ]
+            }
+        ],
+        "skins": [{"joints": [0, 1, 2, 3, 4], "inverseBindMatrices": index["ibm"]}],
+        "animations": [
+            {
+                "name": "move",
+                "samplers": [
+                    {"input": index["times"], "output": index["rot_a"]},
+                    {"input": index["times"], "output": index["rot_b"]},
+                    {"input": index["times"], "output": index["scale"]},
+                ],
+                "channels": [
+                    {"sampler": 0, "target": {"node": 1, "path": "rotation"}},
+                    {"sampler": 1, "target": {"node": 2, "path": "rotation"}},
+                    {"sampler": 2, "target": {"node": 0, "path": "scale"}},
+                ],
+            }
+        ],
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [
+            {
+                "byteLength": len(buf),
+                "uri": "data:application/octet-stream;base64," + base64.b64encode(buf).decode(),
+            }
+        ],
+    }
+    path.write_text(json.dumps(doc))
+    return path, doc, times, rot_a, rot_b, scale
+
+
+def _brute_force_positions(doc, t_index, rot_a, rot_b, scale):
+    """World positions of the 5 joints at key ``t_index``: 4x4 T R S matrices multiplied down
+    the chain (the glTF spec's rule)."""
+
+    def trs(node, rot=None, sc=None):
+        m = np.eye(4)
+        r = np.eye(3) if rot is None else rot.as_matrix()
+        s = np.asarray(sc if sc is not None else node.get("scale", [1, 1, 1]), float)
+        m[:3, :3] = r @ np.diag(s)
+        m[:3, 3] = node.get("translation", [0, 0, 0])
+        return m
+
+    nodes = doc["nodes"]
+    mats = [
+        trs(nodes[0], sc=scale[t_index]),
+        trs(nodes[1], rot=rot_a[t_index]),
+        trs(nodes[2], rot=rot_b[t_index]),
+        trs(nodes[3]),
+        trs(nodes[4]),
+    ]
+    world = np.eye(4)
+    out = []
+    for m in mats:
+        world = world @ m
+        out.append(world[:3, 3].copy())
+    return np.array(out)
+
+
+def test_constant_joint_scales_are_baked_into_bvh_offsets(tmp_path, capsys):
+    """Regression: a glTF with joint scales could not be written as BVH ("BVH has no scale
+    channels"); constant scales are baked into the offsets, and the BVH's joints are where
+    the glTF spec puts them."""
+    from animkit.cli import main
+
+    src, doc, times, rot_a, rot_b, scale = _robot_gltf(tmp_path / "robot.gltf")
+    out = tmp_path / "robot.bvh"
+    assert main(["convert", str(src), str(out)]) == 0, capsys.readouterr().err
+    bvh = animkit.load(out)
+    assert bvh.scales is None and bvh.num_frames == len(times)
+    names = list(bvh.skeleton.names)
+    order = [names.index(n) for n in ("base", "arm", "fore", "wrist", "tip")]
+    for k in range(len(times)):
+        want = _brute_force_positions(doc, k, rot_a, rot_b, scale)
+        got = bvh.joint_positions()[k, order]
+        assert np.abs(got - want).max() < 1e-5 * np.ptp(want, axis=0).max(), k
+
+
+def test_varying_joint_scales_name_the_flag(tmp_path, capsys):
+    from animkit.cli import main
+
+    src, *_ = _robot_gltf(tmp_path / "robot.gltf", varying=True)
+    out = tmp_path / "robot.bvh"
+    assert main(["convert", str(src), str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--drop-scales" in err and "'base'" in err
+    assert not out.exists()
+    with pytest.raises(animkit.AnimkitError, match="drop_scales=True"):
+        animkit.save(load_quiet(src), tmp_path / "x.bvh")
+    assert main(["convert", str(src), str(out), "--drop-scales"]) == 0
+    assert animkit.load(out).num_frames == 7
+
+
+def test_non_uniform_scale_above_a_rotating_joint_is_refused(tmp_path, capsys):
+    """A (2, 1, 1) scale on a joint whose descendants rotate would need a shear: refused,
+    naming the flag, rather than written wrong."""
+    from animkit.cli import main
+
+    src, doc, *_ = _robot_gltf(tmp_path / "robot.gltf")
+    doc["nodes"][1]["scale"] = [2, 1, 1]  # fore turns about Y, which (1, 2, 1) would commute with
+    src.write_text(json.dumps(doc))
+    assert main(["convert", str(src), str(tmp_path / "r.bvh")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot be baked" in err and "--drop-scales" in err
+
+
+# ------------------------------------------------------------------------- load_motion
+
+
+def test_load_motion_gltf_clip_by_name_and_index(shared_data):
+    """Against three.js: the Walk clip sampled at 5 fps hits its reference times 0, .2, .4, .6."""
+    ref = json.loads(
+        (shared_data / "reference/gltf_skinning_threejs/Fox_skinned_ref.json").read_text()
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AnimkitWarning)
+        by_index = animkit.load_motion(shared_data / MODELS["Fox"], ref["clip_index"], fps=5)
+        by_name = animkit.load_motion(shared_data / MODELS["Fox"], "Walk", fps=5)
+        first = animkit.load_motion(shared_data / MODELS["Fox"])
+    assert isinstance(by_index, animkit.Motion) and by_index.name == "Walk"
+    assert first.name == "Survey" and first.fps == pytest.approx(24, rel=1e-5)
+    assert np.array_equal(by_index.joint_positions(), by_name.joint_positions())
+    names = list(by_index.skeleton.names)
+    for k, sample in enumerate(ref["samples"]):
+        assert by_index.times[k] == pytest.approx(sample["time_s"])
+        idx = [names.index(n) for n in sample["joint_names"]]
+        mats = np.asarray(sample["joint_world_matrices_colmajor"]).reshape(-1, 4, 4)
+        theirs = mats[:, 3, :3]  # column-major: the translation is the last column
+        assert np.abs(by_index.joint_positions()[k, idx] - theirs).max() < 1e-4 * 80
+
+
+def test_load_motion_errors(shared_data):
+    with pytest.raises(animkit.MotionError, match="Dance"):
+        animkit.load_motion(shared_data / MODELS["Fox"], "Dance")
+    with pytest.raises(animkit.MotionError, match="no animation 7"):
+        animkit.load_motion(shared_data / MODELS["Fox"], 7)
+    with pytest.raises(animkit.MotionError, match="one motion"):
+        animkit.load_motion(shared_data / "bvh/bvh-toolbox/walk01.bvh", "Walk")
+    with pytest.raises(animkit.MotionError, match="no animation"):
+        animkit.load_motion(shared_data / "gltf/delfem2/rig_transfer_from_bvh.glb")
+
+
+def test_load_motion_bvh_amc_builtin(shared_data):
+    bvh = animkit.load_motion(shared_data / "bvh/cmu_cgspeed_fairmotion/01_01.bvh")
+    ref = json.loads((shared_data / "reference/bvh_world_positions_blender/01_01.json").read_text())
+    names = list(bvh.skeleton.names)
+    ours = bvh.joint_positions()[ref["frames"]][:, [names.index(n) for n in ref["joints"]]]
+    assert np.abs(ours - np.asarray(ref["positions"])).max() < 1e-4 * 27
+    amc = animkit.load_motion(shared_data / "asf_amc/cmu/01_01.amc")
+    assert isinstance(amc, animkit.Motion) and amc.num_frames == 2751
+    # MANIFEST: BVH frame k's root translation equals AMC frame k (1-based) for k = 1..2751
+    assert np.abs(amc.root_positions - bvh.root_positions[1:]).max() <= 5e-5 + 1e-12
+    walk = animkit.load_motion("builtin:walk", fps=60)
+    assert isinstance(walk, animkit.Motion) and walk.fps == pytest.approx(60)
+
+
+def test_a_motion_saved_to_glb_loads_back_as_a_motion(shared_data, tmp_path):
+    """Regression: a Motion saved to .glb came back as a mesh-less Character."""
+    src = animkit.load(shared_data / "bvh/bvh-toolbox/walk01.bvh")
+    animkit.save(src, tmp_path / "walk.glb")
+    back = animkit.load_motion(tmp_path / "walk.glb")
+    assert isinstance(back, animkit.Motion)
+    assert back.skeleton.names == src.skeleton.names
+    assert back.num_frames == src.num_frames
+    assert back.frame_time == pytest.approx(src.frame_time, rel=1e-6)
+    # float32 storage: within 1e-5 of the body's height
+    assert np.abs(back.joint_positions() - src.joint_positions()).max() < 1e-5 * 180
+
+
+def test_smooth_keyframe_curves_are_written_as_cubic_splines(tmp_path):
+    # regression: "hermite"/"squad" tracks were written as LINEAR without a word
+    from animkit.data import load_default
+
+    wave = load_default().motions["wave"]
+    smooth = animkit.KeyframeMotion.from_motion(
+        wave.to_motion(10), np.arange(0, 20, 3), interpolation="squad"
+    )
+    animkit.save(smooth, tmp_path / "w.glb")
+    back = animkit.load_motion(tmp_path / "w.glb", fps=None)
+    times = np.linspace(smooth.start_time, smooth.start_time + smooth.duration, 97)
+    ours = animkit.kinematics.joint_positions_arrays(smooth.skeleton, *smooth.sample_arrays(times))
+    raw = animkit.load(tmp_path / "w.glb")
+    clip = raw.motions[0] if hasattr(raw, "motions") else raw
+    theirs = animkit.kinematics.joint_positions_arrays(clip.skeleton, *clip.sample_arrays(times))
+    h = smooth.skeleton.height()
+    # the linear reading of the same keys is off by far more than the cubic one
+    lin = animkit.KeyframeMotion.from_motion(wave.to_motion(10), np.arange(0, 20, 3))
+    lin_p = animkit.kinematics.joint_positions_arrays(lin.skeleton, *lin.sample_arrays(times))
+    err = np.abs(theirs - ours).max() / h
+    assert err < 0.2 * np.abs(lin_p - ours).max() / h
+    assert err < 2e-3
+    assert back.num_frames >= 2

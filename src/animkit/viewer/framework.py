@@ -296,6 +296,11 @@ class MeshNode:
         for h, used in self.parts:
             h.vertices = vertices[used].astype(np.float32)
 
+    def set_colour(self, rgb: Sequence[int]) -> None:
+        """Draw every part in one colour (uint8 sRGB), e.g. a colour blended between two."""
+        for h, _ in self.parts:
+            h.color = tuple(int(c) for c in rgb)
+
     def remove(self) -> None:
         for h, _ in self.parts:
             h.remove()
@@ -355,6 +360,13 @@ class CharacterView:
         """Move the drawing to another slot (display metres)."""
         self.slot = np.asarray(offset, dtype=float)
         self.offset = self._offset_for(self.entry.motion)
+
+    def set_colour(self, rgb: Sequence[int]) -> None:
+        """Draw the meshes in one colour (uint8 sRGB), e.g. blended between two characters'
+        (the interpolation apps). Meshes made later take it too."""
+        self.colour = tuple(int(c) for c in rgb)
+        for h, _ in self.meshes:
+            h.set_colour(self.colour)
 
     def set_visible(self, skeleton: bool, mesh: bool) -> None:
         """Show or hide the skeleton and the meshes (made on first use)."""

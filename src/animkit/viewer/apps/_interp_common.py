@@ -1,0 +1,122 @@
+"""Helpers shared by the four interpolation apps (posture, keyframe, motion and
+multiple-motion interpolation): where their motions come from, placing a posture on the
+ground, and colours. No module state: everything is computed from the viewer and its entries.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...motion import Motion, Posture
+from ...rotations import quat_apply, quat_mul
+from ...trajectory import facing_angles, forward_axis, root_trajectory, yaw_quaternions
+from ..library import Entry
+
+ORANGE = (226, 132, 86)  # the viewer's character colour (framework.BODY_RGB)
+BLUE = (64, 112, 214)
+GREEN = (84, 168, 92)
+PURPLE = (156, 96, 190)
+PALE = (228, 228, 222)
+PALETTE = (ORANGE, BLUE, GREEN, PURPLE, (214, 180, 60), (60, 170, 180))
+
+
+def mix(colours: Sequence[Sequence[int]], weights: Sequence[float]) -> tuple[int, int, int]:
+    """The weighted mean of uint8 sRGB colours (weights normalised)."""
+    w = np.asarray(weights, dtype=float)
+    w = w / w.sum() if w.sum() > 0 else np.full(len(w), 1.0 / len(w))
+    c = w @ np.asarray(colours, dtype=float)
+    return tuple(int(x) for x in np.rint(c))
+
+
+def derived(base: Entry, motion: Motion, name: str) -> Entry:
+    """An entry that draws ``motion`` with ``base``'s character and display scale (not in
+    the library: its meshes are its own, so an app may colour them)."""
+    return Entry(name, [motion], base.character, height=base.height)
+
+
+def builtin_sources(viewer) -> tuple[Entry, dict[str, Motion]]:
+    """The built-in character's entry and its motions sampled at 30 fps (walk, run, idle,
+    wave, jump: keyframed clips)."""
+    from ...data import load_default
+
+    data = load_default()
+    return viewer.builtin_character(), {n: data.motion(n, 30.0) for n in data.motions}
+
+
+def same_skeleton_group(entries: Sequence[Entry], count: int) -> list[tuple[Entry, Motion]]:
+    """The first ``count`` (entry, motion) pairs of the loaded entries that share one
+    skeleton (by joint names), or ``[]`` when no skeleton has that many."""
+    groups: dict[tuple[str, ...], list[tuple[Entry, Motion]]] = {}
+    for e in entries:
+        for m in e.motions:
+            if m.num_frames >= 10:
+                groups.setdefault(tuple(m.skeleton.names), []).append((e, m))
+    for g in groups.values():
+        if len(g) >= count:
+            return g[:count]
+    return []
+
+
+def head(motion: Motion, frames: int) -> Motion:
+    """The first ``frames`` frames of a motion (all of it when shorter)."""
+    if motion.num_frames <= frames:
+        return motion
+    tr = None if motion.translations is None else motion.translations[:frames]
+    sc = None if motion.scales is None else motion.scales[:frames]
+    return Motion(
+        motion.skeleton,
+        motion.rotations[:frames],
+        motion.root_positions[:frames],
+        motion.frame_time,
+        translations=tr,
+        scales=sc,
+        name=motion.name,
+    )
+
+
+def still(posture: Posture, name: str = "") -> Motion:
+    """A one-frame motion of a posture."""
+    tr = None if posture.translations is None else posture.translations[None]
+    sc = None if posture.scales is None else posture.scales[None]
+    return Motion(
+        posture.skeleton,
+        posture.rotations[None],
+        posture.root_position[None],
+        1 / 30,
+        translations=tr,
+        scales=sc,
+        name=name,
+    )
+
+
+def ground_of(posture: Posture, forward: NDArray) -> tuple[NDArray, float]:
+    """The posture's ground frame: the body's position on the ground ``(3,)`` (up = 0, file
+    units) and its heading (radians about +Y, 0 faces +Z)."""
+    m = still(posture)
+    return root_trajectory(m)[0], float(facing_angles(m, forward)[0])
+
+
+def moved(posture: Posture, yaw: float, shift: NDArray) -> Posture:
+    """The posture turned by ``yaw`` radians about +Y (about the origin), then moved by
+    ``shift`` (file units): a rigid move of the whole body."""
+    q = yaw_quaternions(yaw)
+    rot = np.array(posture.rotations)
+    rot[0] = quat_mul(q, rot[0])
+    root = quat_apply(q, posture.root_position) + np.asarray(shift, dtype=float)
+    return Posture(posture.skeleton, rot, root, posture.translations, posture.scales)
+
+
+def to_ground(posture: Posture, forward: NDArray, frame: tuple[NDArray, float] | None = None):
+    """The posture expressed in a ground frame (default its own): that frame's point at the
+    origin, its heading along +Z."""
+    g, a = ground_of(posture, forward) if frame is None else frame
+    q = yaw_quaternions(-a)
+    return moved(posture, -a, -quat_apply(q, g))
+
+
+def facing_forward(motion: Motion) -> NDArray:
+    """The motion's body-frame forward axis (:func:`animkit.trajectory.forward_axis`)."""
+    return forward_axis(motion)

@@ -46,9 +46,12 @@ def builtin_sources(viewer) -> tuple[Entry, dict[str, Motion]]:
     return viewer.builtin_character(), {n: data.motion(n, 30.0) for n in data.motions}
 
 
-def same_skeleton_group(entries: Sequence[Entry], count: int) -> list[tuple[Entry, Motion]]:
-    """The first ``count`` (entry, motion) pairs of the loaded entries that share one
-    skeleton (by joint names), or ``[]`` when no skeleton has that many."""
+def same_skeleton_group(
+    entries: Sequence[Entry], count: int, most: int | None = None
+) -> list[tuple[Entry, Motion]]:
+    """(entry, motion) pairs of the loaded entries that share one skeleton (by joint names):
+    the first group of at least ``count``, at most ``most`` (default ``count``) of them; ``[]``
+    when no skeleton has that many."""
     groups: dict[tuple[str, ...], list[tuple[Entry, Motion]]] = {}
     for e in entries:
         for m in e.motions:
@@ -56,7 +59,7 @@ def same_skeleton_group(entries: Sequence[Entry], count: int) -> list[tuple[Entr
                 groups.setdefault(tuple(m.skeleton.names), []).append((e, m))
     for g in groups.values():
         if len(g) >= count:
-            return g[:count]
+            return g[: count if most is None else most]
     return []
 
 
@@ -120,3 +123,42 @@ def to_ground(posture: Posture, forward: NDArray, frame: tuple[NDArray, float] |
 def facing_forward(motion: Motion) -> NDArray:
     """The motion's body-frame forward axis (:func:`animkit.trajectory.forward_axis`)."""
     return forward_axis(motion)
+
+
+def cycle_key_times(motions: Sequence[Motion]) -> tuple[list[NDArray], str]:
+    """Key times to align the motions in time, and how they were found: their heel strikes
+    (:func:`animkit.blending.gait_key_times`; an odd count, so the first and last key are
+    strikes of the same foot and the blend loops on the same step), else each clip's own
+    cycle, start to end (the built-in walk and run are cycles that start at the same phase)."""
+    from ...blending import gait_key_times
+    from ...errors import MotionError
+
+    try:
+        keys = gait_key_times(list(motions))
+    except MotionError:
+        return [np.array([0.0, float(m.duration)]) for m in motions], "each clip's cycle"
+    if len(keys[0]) % 2 == 0 and len(keys[0]) > 2:
+        keys = [k[:-1] for k in keys]
+    return keys, "heel strikes"
+
+
+def short_names(names: Sequence[str], most: int = 18) -> list[str]:
+    """Labels for several files: without extension and without the prefix and suffix they
+    all share (``dataset-2_walk_normal_001.bvh``, ``dataset-2_run_normal_001.bvh`` -> ``walk``,
+    ``run``), at most ``most`` characters."""
+    import os
+
+    def shared(words: list[str]) -> str:
+        n = 0
+        while all(len(w) > n and w[n] == words[0][n] for w in words):
+            n += 1
+        return words[0][:n]
+
+    stems = [os.path.splitext(n)[0] for n in names]
+    if len(stems) > 1:
+        pre = shared(stems)
+        suf = shared([s[::-1] for s in stems])[::-1]
+        cut = [s[len(pre) : len(s) - len(suf)] for s in stems]
+        if all(cut):
+            stems = [c.strip("_- ") or c for c in cut]
+    return [s if len(s) <= most else s[: most - 1] + "…" for s in stems]

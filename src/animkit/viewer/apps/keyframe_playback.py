@@ -65,7 +65,7 @@ class KeyframePlaybackApp(App):
     help = (
         "A keyframe motion (orange) made from the keys that `reduce_keyframes` takes from a "
         "mocap walk, played beside that mocap (blue, 1 m to the side); the key postures stand "
-        "in a row on the left (pale) and are ticks on the timeline. Pick how the keys are "
+        "in a row on the left (purple) and are ticks on the timeline. Pick how the keys are "
         "interpolated: *step* holds them, *linear* slerps, *hermite* and *squad* are smooth "
         "C1 curves. A larger tolerance takes fewer keys. **D** cycles what is shown."
     )
@@ -167,13 +167,13 @@ class KeyframePlaybackApp(App):
                     f"/app/kf_pose{slot}",
                     entry,
                     offset=(KEYS_X, 0.0, (slot - (n - 1) / 2) * 0.75),
-                    colour=common.PALE,
+                    colour=common.PURPLE,
                     skeleton=self.viewer.show_skeleton,
                     mesh=self.viewer.show_mesh,
                     recentre=False,
                 )
             )
-            v.set_colour(common.PALE)
+            v.set_colour(common.PURPLE)
             v.update(posture)
             self.key_views.append(v)
         err = max_error(self.mocap, self.km) * self.base.display_scale

@@ -41,6 +41,10 @@ def main() -> int:
         ("playback", "Motion playback", 1.2),
         ("forward_kinematics", "Forward kinematics", 0.8),
         ("skinning", "Skinning", 1.0),
+        ("keyframe_playback", "Keyframe playback", 0.5),
+        ("posture_interpolation", "Posture interpolation", 0.0),
+        ("motion_interpolation", "Motion interpolation", 1.6),
+        ("multiple_interpolation", "Multiple-motion interpolation", 0.4),
     ]
     try:
         with sync_playwright() as p:

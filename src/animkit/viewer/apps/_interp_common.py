@@ -46,16 +46,24 @@ def builtin_sources(viewer) -> tuple[Entry, dict[str, Motion]]:
     return viewer.builtin_character(), {n: data.motion(n, 30.0) for n in data.motions}
 
 
+def travels(entry: Entry, motion: Motion) -> bool:
+    """Whether a motion is locomotion: its body moves at least 0.2 body heights per second
+    (a walk or a run, not a wave in place)."""
+    from ...blending import measure_parameters
+
+    return float(measure_parameters(motion)[0]) > 0.2 * entry.height
+
+
 def same_skeleton_group(
-    entries: Sequence[Entry], count: int, most: int | None = None
+    entries: Sequence[Entry], count: int, most: int | None = None, keep=None
 ) -> list[tuple[Entry, Motion]]:
     """(entry, motion) pairs of the loaded entries that share one skeleton (by joint names):
     the first group of at least ``count``, at most ``most`` (default ``count``) of them; ``[]``
-    when no skeleton has that many."""
+    when no skeleton has that many. ``keep(entry, motion)``: which motions may take part."""
     groups: dict[tuple[str, ...], list[tuple[Entry, Motion]]] = {}
     for e in entries:
         for m in e.motions:
-            if m.num_frames >= 10:
+            if m.num_frames >= 10 and (keep is None or keep(e, m)):
                 groups.setdefault(tuple(m.skeleton.names), []).append((e, m))
     for g in groups.values():
         if len(g) >= count:

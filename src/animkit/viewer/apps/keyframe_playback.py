@@ -166,7 +166,7 @@ class KeyframePlaybackApp(App):
                     self.viewer,
                     f"/app/kf_pose{slot}",
                     entry,
-                    offset=(KEYS_X, 0.0, (slot - (n - 1) / 2) * 0.75),
+                    offset=(KEYS_X, 0.0, (slot - (n - 1) / 2) * 0.9),
                     colour=common.PURPLE,
                     skeleton=self.viewer.show_skeleton,
                     mesh=self.viewer.show_mesh,

@@ -49,7 +49,7 @@ class MotionInterpolationApp(App):
         self._cache: dict = {}
 
     def _sources(self):
-        pair = common.same_skeleton_group(self.viewer.entries, 2)
+        pair = common.same_skeleton_group(self.viewer.entries, 2, keep=common.travels)
         if pair:
             (ea, ma), (eb, mb) = pair
             return ea, common.head(ma, 1200), common.head(mb, 1200), ea.name, eb.name

@@ -38,7 +38,7 @@ def to_plane(u: NDArray) -> NDArray:
     u = np.asarray(u, dtype=float)
     x = PLANE_X[0] + u[..., 0] * (PLANE_X[1] - PLANE_X[0])
     z = PLANE_Z[1] - u[..., 1] * (PLANE_Z[1] - PLANE_Z[0])  # larger values away from the view
-    return np.stack([x, np.full_like(x, 0.02), z], axis=-1)
+    return np.stack([x, np.full_like(x, 0.05), z], axis=-1)
 
 
 def from_plane(point: NDArray) -> NDArray:
@@ -61,6 +61,7 @@ class MultipleInterpolationApp(App):
 
     def __init__(self, viewer) -> None:
         super().__init__(viewer)
+        self.note = ""
         self.method = METHODS[0]
         self.u: NDArray | None = None  # the parameter point, normalised to the plane
         self.phase = 0.0
@@ -68,13 +69,28 @@ class MultipleInterpolationApp(App):
         self._cache: dict = {}
 
     def _examples(self):
+        """The loaded motions on one skeleton (three or more) at their measured (speed, turn
+        rate), unless two of them measure the same; else the built-in space."""
+        self.note = ""
         group = common.same_skeleton_group(self.viewer.entries, 3, most=8)
         if group:
             base = group[0][0]
             ms = [common.head(m, 1200) for _, m in group]
-            names = common.short_names([e.name for e, _ in group])
+            labels = [
+                f"{e.name} {m.name}" if len(e.motions) > 1 and m.name else e.name for e, m in group
+            ]
             params = np.stack([measure_parameters(m) for m in ms])
-            return base, ms, names, params, ("speed", "turn rate (rad/s)")
+            span = np.ptp(params, axis=0)
+            u = params / np.where(span > 1e-9, span, 1.0)
+            d2 = np.sum((u[:, None] - u[None]) ** 2, axis=-1) + np.eye(len(u))
+            if d2.min() > 1e-4:
+                names = common.short_names(labels)
+                return base, ms, names, params, ("speed", "turn rate (rad/s)")
+            i, j = np.unravel_index(int(np.argmin(d2)), d2.shape)
+            self.note = (
+                f"{labels[i]} and {labels[j]} have the same speed and turn rate: "
+                "the built-in examples are shown"
+            )
         return builtin_space(self.viewer)
 
     # ------------------------------------------------------------------ lifecycle
@@ -92,9 +108,8 @@ class MultipleInterpolationApp(App):
         span = np.where(hi - lo > 1e-9, hi - lo, 1.0)
         self.lo, self.hi = lo - PAD * span, hi + PAD * span
         if self.u is None:  # start between the first two examples
-            self.u = self._normalise(
-                0.5 * (self.params[0] + self.params[1]) + [0.0, 0.25 * span[1]]
-            )
+            start = 0.5 * (self.params[0] + self.params[1]) + [0.0, 0.25 * span[1]]
+            self.u = np.clip(self._normalise(start), 0.0, 1.0)
         self.method_dd = self.own(gui.add_dropdown("Weights", METHODS, initial_value=self.method))
         self.sliders = [
             self.own(
@@ -116,15 +131,21 @@ class MultipleInterpolationApp(App):
         self.space = self._space()
         # the plane of examples: a pale square, the examples as dots with labels
         corners = to_plane(np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float))
-        corners[:, 1] = 0.006
+        corners[:, 1] = 0.01
         self.own(
             scene.add_mesh_simple(
                 "/app/mm_plane",
                 corners.astype(np.float32),
-                np.array([[0, 2, 1], [0, 3, 2]], dtype=np.uint32),
-                color=(246, 246, 240),
+                np.array([[0, 2, 1], [0, 3, 2], [0, 1, 2], [0, 2, 3]], dtype=np.uint32),
+                color=(250, 232, 190),
                 cast_shadow=False,
                 receive_shadow=False,
+            )
+        )
+        edges = np.stack([corners, np.roll(corners, -1, axis=0)], axis=1) + np.array([0, 0.005, 0])
+        self.own(
+            scene.add_line_segments(
+                "/app/mm_border", edges.astype(np.float32), (90, 90, 90), thickness=0.015
             )
         )
         ex = to_plane(self._normalise(self.params))
@@ -265,7 +286,7 @@ class MultipleInterpolationApp(App):
         rows = " | ".join(f"{n} **{x:.2f}**" for n, x in zip(self.names, w, strict=True))
         self.weights_md.content = (
             f"Point ({p[0]:.2f}, {p[1]:.2f}) · {self.method}  \nWeights: {rows}  \n"
-            f"Time alignment by {self.keys_how}"
+            f"Time alignment by {self.keys_how}" + (f"  \n*{self.note}*" if self.note else "")
         )
 
     def tracks(self) -> list[Track]:

@@ -102,7 +102,7 @@ def canvas_image(page):
         """() => {
         const c = document.querySelector('canvas[data-engine]').getBoundingClientRect();
         let x0 = 0, x1 = c.width;
-        for (const el of document.querySelectorAll('[class*="Panel"], [class*="panel"]')) {
+        for (const el of document.querySelectorAll('.mantine-Paper-root, [class*="Panel"]')) {
             const r = el.getBoundingClientRect();
             if (r.width < 50 || r.height < 200 || getComputedStyle(el).display === 'none') continue;
             const top = Math.max(r.top, c.top), bot = Math.min(r.bottom, c.bottom);
@@ -133,11 +133,15 @@ def character_pixels(page) -> int:
     return int(character_mask(img, ("body",)).sum())
 
 
-def framing_problem(page, min_span: float = 0.25, min_pixels: int = 200) -> str | None:
+def framing_problem(
+    page, min_span: float = 0.25, min_pixels: int = 200, centred: float | None = 0.12
+) -> str | None:
     """None when the character pixels lie inside the uncovered canvas (not touching its
-    edges) and span at least ``min_span`` of its height; else what is wrong."""
+    edges), span at least ``min_span`` of its height and (unless ``centred`` is None) have
+    their box centre within ``centred`` of its size from its centre; else what is wrong."""
     img, (x0, y0, x1, y1) = canvas_image(page)
     mask = character_mask(img)
+    mask[:, :x0] = mask[:, x1:] = False  # a panel over the canvas: its pixels are not the scene
     ys, xs = np.nonzero(mask)
     if len(xs) < min_pixels:
         return f"only {len(xs)} character pixels"
@@ -152,6 +156,14 @@ def framing_problem(page, min_span: float = 0.25, min_pixels: int = 200) -> str 
         )
     if hy - ly < min_span * (y1 - y0):
         return f"character spans {hy - ly:.0f} px of a {y1 - y0} px tall canvas"
+    if centred is not None:
+        off_x = abs((lx + hx) / 2 - (x0 + x1) / 2) / (x1 - x0)
+        off_y = abs((ly + hy) / 2 - (y0 + y1) / 2) / (y1 - y0)
+        if max(off_x, off_y) > centred:
+            return (
+                f"character box centre is off the uncovered canvas' centre by "
+                f"{off_x:.0%} of its width, {off_y:.0%} of its height"
+            )
     return None
 
 
@@ -198,7 +210,7 @@ def test_character_framed_in_every_app(browser, viewer, size, tmp_path):
             for p in players if len(players) > 1 else ():
                 show_only(viewer, p)  # and each of them in view
                 time.sleep(0.6)
-                checks.append((p.entry.name, framing_problem(page, 0.0, 30)))
+                checks.append((p.entry.name, framing_problem(page, 0.0, 30, None)))
             show_only(viewer, None)
             for who, problem in checks:
                 if problem:
@@ -292,4 +304,37 @@ def test_keyboard_shortcuts(browser, viewer):
     assert wait_for(lambda: viewer.app.name != before)
     page.keyboard.press("s")
     assert wait_for(lambda: readout(page)[2] == "playing")
+    page.close()
+
+
+def test_clicking_a_joint_picks_it(browser, viewer):
+    """A real click on a joint in the forward kinematics app picks it and shows the gizmo
+    (the joint's pixel from the tab's own camera, OpenCV convention as viser reports it)."""
+    from scipy.spatial.transform import Rotation
+
+    page = open_page(browser, viewer)
+    page.add_style_tag(content=HIDE_NOTICE)
+    pick_app(page, viewer, "Forward kinematics")
+    viewer.later(viewer.set_playing, False, delay=0.0)
+    assert wait_for(lambda: not viewer.playing)
+    time.sleep(2.0)  # the camera settles (no follow while paused: nothing moves)
+    client = max(viewer.server.get_clients().values(), key=lambda c: c.client_id)
+    cam = client.camera
+    view = viewer.app.players[0].view
+    j = view.entry.skeleton.names.index(
+        next(n for n in view.entry.skeleton.names if "head" in n.lower())
+    )
+    w, x, y, z = cam.wxyz
+    rot = Rotation.from_quat([x, y, z, w])  # camera -> world
+    p = rot.inv().apply(view.positions[j] - np.asarray(cam.position))
+    f = cam.image_height / 2 / np.tan(cam.fov / 2)
+    u = cam.image_width / 2 + f * p[0] / p[2]
+    v = cam.image_height / 2 + f * p[1] / p[2]
+    box = page.locator("canvas[data-engine]").first.bounding_box()
+    scale = box["width"] / cam.image_width
+    page.mouse.click(box["x"] + u * scale, box["y"] + v * scale)
+    assert wait_for(lambda: viewer.app.picked is not None, timeout=15), "no joint picked"
+    assert viewer.app.picked[1] == j
+    assert wait_for(lambda: "Picked" in page.inner_text("body"))
+    viewer.later(viewer.set_playing, True, delay=0.0)
     page.close()

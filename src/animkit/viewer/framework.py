@@ -8,34 +8,45 @@ elapsed time, keeps the camera on the characters and refreshes the readout and t
 Writing an app
 --------------
 An app is a subclass of :class:`App` in a module of :mod:`animkit.viewer.apps` that names it
-``APP`` (and sets ``ORDER`` for its place in the switcher). It uses only this public API:
+``APP`` (and sets ``ORDER`` for its place in the switcher). The viewer makes one instance per
+app and keeps it across switches, so the app owns its state in its attributes. Apps use only
+this public API (no ``viewer._x``):
 
-* Lifecycle (the course's *Start*): :meth:`App.start` builds the app's controls and scene nodes
-  (pass every handle to :meth:`App.own`, or use :meth:`App.add_player`, and they are removed
-  by :meth:`App.stop`). The app owns its state: keep it in attributes of the app.
+* Lifecycle (the course's *Start*): :meth:`App.start` builds the app's controls (inside the
+  "App controls" folder) and scene nodes; pass each handle to :meth:`App.own` (or make
+  characters with :meth:`App.add_player`) and :meth:`App.stop` removes them; :meth:`App.drop`
+  removes one now.
 * Time (*Animation(dt)*): :meth:`App.step` advances by ``dt`` seconds of playback time (already
   multiplied by the speed; only called while playing); :meth:`App.seek` jumps to a time (the
-  slider, the step buttons). Playback goes through :class:`animkit.action.Action`: the clip
-  owns the loop rule, and with root motion a looping walk carries on forward.
-  :meth:`App.add_player` makes a :class:`Player` (a drawn character driven by an Action), and
-  the default ``step``/``seek``/``clock``/``tracks``/``framing_points`` use the app's players;
-  override :meth:`App.update` to draw more after the players are posed.
+  slider, the step buttons, keys N/P). Playback goes through :class:`animkit.action.Action`:
+  the clip owns the loop rule (period = its duration) and, with root motion
+  (:attr:`Viewer.root_motion`, the "Root motion" box), a looping walk carries on forward.
+  :meth:`App.add_player` makes a :class:`Player` (a :class:`CharacterView` driven by an Action;
+  ``Player.edit`` may change each posture before it is drawn), and the default ``step``,
+  ``seek``, ``clock``, ``tracks`` and ``framing_points`` use the app's players; override
+  :meth:`App.update` to draw more after the players are posed.
 * Input: :attr:`App.keys` (``{"J": "what it does"}``) become hotkeys routed to
-  :meth:`App.on_key` (*Keyboard*); clicks in the scene reach :meth:`App.on_click` (*MouseClick*)
-  with a :class:`Click` that carries the ray and the picked joint (ray against the drawn joint
-  spheres, :func:`pick_joint`); :meth:`Viewer.add_gizmo` shows a transform gizmo whose drags call
-  back with the new pose (*MouseDrag*).
+  :meth:`App.on_key` (*Keyboard*; the viewer keeps M, S, W, N, P, R); clicks in the scene (viser's
+  scene click events) reach :meth:`App.on_click` (*MouseClick*) as a :class:`Click` with the
+  ray and the joint it picked (ray against the drawn joint spheres of :meth:`App.pickable`,
+  :func:`pick_joint`); :meth:`Viewer.add_gizmo` shows a transform gizmo (viser transform
+  controls) whose drags call back with the new pose and phase (*MouseDrag*).
 * Scene changes are incremental: :meth:`App.entries_changed` gets the added and removed entries
-  (the default restarts the app, keeping its time), :meth:`App.display_changed` the display
-  toggles. Only :meth:`Viewer.switch_app` starts and stops apps.
+  (the default restarts the app at the same time; the playback app adds or removes just those
+  characters), :meth:`App.display_changed` the display toggles, :meth:`App.loop_changed` and
+  :meth:`App.root_motion_changed` the play options. Only :meth:`Viewer.switch_app` starts and
+  stops apps.
 * Timeline: :meth:`App.tracks` returns :class:`Track` rows (a clip's span, key times, blend
-  windows, its current time) drawn as an SVG strip in the page.
-* Camera: :meth:`App.framing_points` returns the points to keep in view (display units); the
-  viewer frames them with :func:`animkit.framing.frame_points` in every tab, from the tab's own
-  canvas size, at start, after app switches and file changes, and while following.
+  windows, its current time), drawn as an SVG strip (:func:`timeline_svg`) in the page.
+* Camera: :meth:`App.framing_points` returns the points to keep in view (display metres); in
+  every tab the viewer frames them with :class:`animkit.framing.Follower` from the tab's own
+  canvas size and field of view: at connection, after app switches and file changes (back to
+  the default view direction), and while "Camera follows" is on (keeping the tab's direction,
+  so the user may orbit). The GUI panel is docked at the right edge: the canvas is inset by
+  it, so all of the canvas the camera frames is uncovered.
 
-GUI calls that rebuild controls go through :meth:`Viewer.later` (the loop thread), so they never
-interleave with a frame update. An exception in an app is printed, recorded in
+GUI callbacks that rebuild controls go through :meth:`Viewer.later` (the loop thread), so they
+never interleave with a frame update. An exception in an app is printed, kept in
 :attr:`Viewer.errors` and shown in the page; the server keeps serving.
 """
 
@@ -222,35 +233,17 @@ def mesh_colour_groups(
     return out
 
 
-def _envelope(entry: Entry, body: int, samples: int = 48) -> NDArray:
-    """(2, 3) box (file units) of every joint, end site and skinned vertex over the clip,
-    relative to the horizontal position of joint ``body`` (the one that carries the body) in
-    the same frame: the character's own extent, whatever its units."""
-    m = entry.motion
-    idx = np.unique(np.linspace(0, m.num_frames - 1, min(samples, m.num_frames)).round())
-    pts = []
-    for f in idx.astype(int):
-        p = m.posture(f)
-        frames = forward_kinematics(p)
-        here = np.concatenate([frames.positions, end_site_positions(p.skeleton, frames)])
-        ground = frames.positions[body] * [1.0, 0.0, 1.0]
-        rel = here - ground
-        pts.append(rel)
-        if entry.character is not None and entry.character.meshes and len(pts) % 6 == 1:
-            world = np.concatenate([frames.rotations, frames.positions[..., None]], axis=-1)
-            for sm in entry.character.meshes:
-                if sm.num_influences == 0:
-                    continue
-                v = linear_blend_skinning(
-                    bone_matrices(world, sm)[None],
-                    sm.bone_indices,
-                    sm.bone_weights,
-                    sm.mesh.vertices,
-                )[0]
-                pts.append(v[:: max(1, len(v) // 2000)] - ground)
-    allp = np.concatenate(pts)
-    allp = allp[np.all(np.isfinite(allp), axis=1)]
-    return np.stack([allp.min(axis=0), allp.max(axis=0)])
+def _body_points(joints: NDArray, ends: NDArray, skins: list[NDArray]) -> NDArray:
+    """The points that show where a drawn character is: joints, end sites and (a subsample
+    of) its skin, leaving out mesh parts far beyond the bones (a ground plane, a prop)."""
+    bones = np.concatenate([joints, ends]) if len(ends) else joints
+    if not skins:
+        return bones
+    lo, hi = bones.min(axis=0), bones.max(axis=0)
+    pad = 0.5 * float((hi - lo).max())
+    v = np.concatenate([sk[:: max(1, len(sk) // 1500)] for sk in skins])
+    v = v[np.all((v >= lo - pad) & (v <= hi + pad), axis=1)]
+    return np.concatenate([bones, v])
 
 
 class MeshNode:
@@ -344,7 +337,7 @@ class CharacterView:
         self.frames: SegmentFrames | None = None
         self.bones_h = self.joints_h = None
         self.meshes: list = []
-        self._envelope: NDArray | None = None
+        self.points = np.zeros((0, 3))
         self._skeleton_shown = False
         self._mesh_shown = False
         self.node = viewer.scene.add_frame(root, show_axes=False)  # parent of the drawing
@@ -404,11 +397,12 @@ class CharacterView:
         s, o = self.scale, self.offset
         pos = frames.positions * s + o
         self.positions = pos
+        sk = posture.skeleton
+        es = end_site_positions(sk, frames) * s + o if sk.num_end_sites else np.zeros((0, 3))
+        skins = []
         if self.bones_h is not None and self._skeleton_shown:
-            sk = posture.skeleton
             segs = np.stack([pos[self.links[:, 0]], pos[self.links[:, 1]]], axis=1)
             if sk.num_end_sites:
-                es = end_site_positions(sk, frames) * s + o
                 segs = np.concatenate([segs, np.stack([pos[sk.end_site_parents], es], axis=1)])
             if len(segs):
                 self.bones_h.points = segs.astype(np.float32)
@@ -419,21 +413,9 @@ class CharacterView:
                 bones = bone_matrices(world, sm)[None]
                 v = linear_blend_skinning(bones, sm.bone_indices, sm.bone_weights, sm.mesh.vertices)
                 h.set_vertices(v[0] * s + o)
+                skins.append(v[0] * s + o)
+        self.points = _body_points(pos, es, skins)
         return frames
-
-    def envelope(self) -> NDArray:
-        """(8, 3) corners of the character's box around where it is now (display units)."""
-        if self._envelope is None:
-            self._envelope = _envelope(self.entry, self.body)
-        lo, hi = self._envelope * self.scale
-        here = (self.positions[self.body] if self.frames is not None else self.offset) * [
-            1.0,
-            0.0,
-            1.0,
-        ]
-        base = here + self.offset * [0.0, 1.0, 0.0]
-        corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
-        return base + lo + corners * (hi - lo)
 
     def remove(self) -> None:
         """Remove the skeleton nodes; the pooled mesh nodes are hidden (see
@@ -615,6 +597,11 @@ class App:
         self._owned.append(handle)
         return handle
 
+    def drop(self, handle) -> None:
+        """Remove an owned handle now."""
+        self._owned.remove(handle)
+        handle.remove()
+
     def start(self) -> None:
         """Build controls and scene nodes."""
 
@@ -640,9 +627,8 @@ class App:
         return player
 
     def remove_player(self, player: Player) -> None:
-        player.remove()
         self.players.remove(player)
-        self._owned.remove(player)
+        self.drop(player)
 
     # time
     def step(self, dt: float) -> None:
@@ -728,10 +714,12 @@ class App:
         return out
 
     def framing_points(self) -> NDArray | None:
-        """Points (display units) the camera keeps in view, or None."""
+        """Points (display units) the camera keeps in view, or None. The default: every
+        player's joints, end sites and skin as drawn now (the camera eases, see
+        :class:`animkit.framing.Follower`)."""
         if not self.players:
             return None
-        return np.concatenate([p.view.envelope() for p in self.players])
+        return np.concatenate([p.view.points for p in self.players])
 
     def pickable(self) -> list[CharacterView]:
         """The drawings whose joints can be clicked."""

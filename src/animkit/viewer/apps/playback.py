@@ -12,7 +12,8 @@ class PlaybackApp(App):
     name = "Motion playback"
     help = (
         "Plays every loaded motion (BVH, ASF/AMC, glTF) side by side; each clip loops at its "
-        "own duration and walks carry on forward (root motion). Use the timeline to pause "
+        "own duration. With *Root motion* (on for a single file) a walk carries on forward at "
+        "each loop and the camera follows. Use the timeline to pause "
         "(**S**), step (**N**/**P**), switch speed 1.0 / 0.1 (**W**) or scrub. Pick a clip for "
         "files with several animations below. Add files in *Files*; **M** switches app."
     )
@@ -56,8 +57,7 @@ class PlaybackApp(App):
                 self.viewer.gui.add_markdown("*Nothing loaded: add a file in Files.*")
             )
         elif n and self.empty is not None:
-            self.empty.remove()
-            self._owned.remove(self.empty)
+            self.drop(self.empty)
             self.empty = None
 
     def _pick(self, player: Player, k: int) -> None:
@@ -72,8 +72,7 @@ class PlaybackApp(App):
                 self.remove_player(p)
             dd = self.clip_menus.pop(entry.uid, None)
             if dd is not None:
-                dd.remove()
-                self._owned.remove(dd)
+                self.drop(dd)
         for entry in added:
             self._add(entry).seek(t)
         self._layout()

@@ -152,8 +152,7 @@ class KeyframePlaybackApp(App):
         p.view.entry.motions = [self.km.to_motion(30.0)]
         p.action = Action(self.km, loop=self.viewer.loop, root_motion=p.root_motion)
         for v in self.key_views:
-            v.remove()
-            self._owned.remove(v)
+            self.drop(v)
         self.key_views = []
         times = self.km.key_times
         pick = np.unique(np.linspace(0, len(times) - 1, min(KEYS_SHOWN, len(times))).round())
@@ -259,9 +258,9 @@ class KeyframePlaybackApp(App):
         ]
 
     def framing_points(self) -> NDArray | None:
-        pts = [p.view.envelope() for p in self._shown_players()]
+        pts = [p.view.points for p in self._shown_players()]
         if self.show == 0:
-            pts += [v.envelope() for v in self.key_views]
+            pts += [v.points for v in self.key_views]
         return np.concatenate(pts) if pts else None
 
     def pickable(self) -> list[CharacterView]:

@@ -235,9 +235,9 @@ class MotionInterpolationApp(App):
         return rows
 
     def framing_points(self) -> NDArray | None:
-        pts = [self.player.view.envelope()]
+        pts = [self.player.view.points]
         if self.show_inputs:
-            pts += [v.envelope() for v in self.input_views]
+            pts += [v.points for v in self.input_views]
         return np.concatenate(pts)
 
     def pickable(self) -> list[CharacterView]:

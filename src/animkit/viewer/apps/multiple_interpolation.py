@@ -298,7 +298,7 @@ class MultipleInterpolationApp(App):
 
     def framing_points(self) -> NDArray | None:
         plane = to_plane(np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float))
-        return np.concatenate([self.view.envelope(), plane])
+        return np.concatenate([self.view.points, plane])
 
     def pickable(self) -> list[CharacterView]:
         return [self.view]

@@ -136,11 +136,9 @@ class PostureInterpolationApp(App):
     def _build(self) -> None:
         """(Re)make the figures of the current mode."""
         for v in list(self.views.values()):
-            v.remove()
-            self._owned.remove(v)
+            self.drop(v)
         if self.gizmo is not None:
-            self.gizmo.remove()
-            self._owned.remove(self.gizmo)
+            self.drop(self.gizmo)
             self.gizmo = None
         self.views = {}
         two = self.mode == MODES[0]
@@ -272,7 +270,7 @@ class PostureInterpolationApp(App):
     def framing_points(self) -> NDArray | None:
         if not self.views:
             return None
-        return np.concatenate([v.envelope() for v in self.views.values()])
+        return np.concatenate([v.points for v in self.views.values()])
 
     def pickable(self) -> list[CharacterView]:
         return list(self.views.values())

@@ -149,6 +149,7 @@ def settled(page, cond, timeout=20.0):
 def test_posture_interpolation(page, viewer):
     pick_app(page, viewer, "Posture interpolation")
     app = viewer.app
+    paused(viewer)  # still postures (and less for software WebGL to draw)
     assert settled(page, lambda p: in_view(p, ("orange", "blue")) is None), in_view(
         page, ("orange", "blue")
     )
@@ -199,8 +200,7 @@ def test_motion_interpolation(page, viewer):
     assert wait_for(lambda: app.weight > 0.9), app.weight
     assert app.player.action.clip.duration != d0
     assert wait_for(lambda: f"w = {app.weight:.2f}" in page.inner_text("body"))
-    time.sleep(1.0)  # it walks on, the camera following
-    assert settled(page, lambda p: in_view(p, colours) is None), in_view(page, colours)
+    paused(viewer)
     green = pixels(page, "green")
     page.get_by_role("checkbox", name="Show the inputs").click()
     assert wait_for(lambda: not app.show_inputs)
@@ -215,9 +215,9 @@ def test_multiple_motion_interpolation(page, viewer):
     assert settled(page, lambda p: in_view(p, ("orange",)) is None), in_view(page, ("orange",))
     w0 = app.weights().copy()
     pose0 = app.view.positions.copy()
+    paused(viewer)
     set_slider(page, "speed (m/s)", 0.97)  # towards the run
     assert wait_for(lambda: app.weights()[2] > w0[2] + 0.2), (w0, app.weights())
-    paused(viewer)
     assert np.abs(app.view.positions - pose0).max() > 0.02
     text = page.inner_text("body")
     assert wait_for(

@@ -13,8 +13,8 @@ from . import _interp_common as common
 
 ORDER = 60
 METHODS = ("gradient_band", "barycentric", "rbf")
-PLANE_X = (0.9, 2.9)  # display metres: where the parameter plane lies on the floor
-PLANE_Z = (-1.0, 1.0)
+PLANE_X = (-1.3, 1.3)  # display metres: the parameter plane on the floor, around the character
+PLANE_Z = (-1.3, 1.3)
 PAD = 0.15  # of each parameter's range, around the examples
 
 
@@ -52,7 +52,7 @@ class MultipleInterpolationApp(App):
     name = "Multiple-motion interpolation"
     help = (
         "A blend space (`BlendSpace`): example motions at points of a parameter plane (the "
-        "square on the floor, each example a labelled dot). Drag the handle over the plane (or "
+        "square on the floor the character stands on, each example a labelled dot). Drag the handle over the plane (or "
         "use the sliders) to move the parameter point; its weights (shown, and as the dots' "
         "redness) blend the time-aligned examples, and the blended character plays in place. "
         "With three or more loaded motions on one skeleton they are the examples, at their "

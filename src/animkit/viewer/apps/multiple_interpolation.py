@@ -52,8 +52,9 @@ class MultipleInterpolationApp(App):
     name = "Multiple-motion interpolation"
     help = (
         "A blend space (`BlendSpace`): example motions at points of a parameter plane (the "
-        "square on the floor the character stands on, each example a labelled dot). Drag the handle over the plane (or "
-        "use the sliders) to move the parameter point; its weights (shown, and as the dots' "
+        "square on the floor the character stands on, each example a labelled dot). Drag the "
+        "handle over the plane (or use the sliders) to move the parameter point; its weights "
+        "(shown, and as the dots' "
         "redness) blend the time-aligned examples, and the blended character plays in place. "
         "With three or more loaded motions on one skeleton they are the examples, at their "
         "measured speed and turn rate."
@@ -137,7 +138,7 @@ class MultipleInterpolationApp(App):
                 "/app/mm_plane",
                 corners.astype(np.float32),
                 np.array([[0, 2, 1], [0, 3, 2], [0, 1, 2], [0, 2, 3]], dtype=np.uint32),
-                color=(250, 232, 190),
+                color=(205, 235, 210),  # mint: not the character colours
                 cast_shadow=False,
                 receive_shadow=False,
             )

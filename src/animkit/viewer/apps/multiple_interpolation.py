@@ -298,8 +298,11 @@ class MultipleInterpolationApp(App):
         return [Track("blend", d, self.phase * d, keys=[float(k) for k in kb])]
 
     def framing_points(self) -> NDArray | None:
+        # the plane around the character, as a box as tall as it: centred on the character
         plane = to_plane(np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float))
-        return np.concatenate([self.view.points, plane])
+        top = plane.copy()
+        top[:, 1] = self.view.points[:, 1].max()
+        return np.concatenate([self.view.points, plane, top])
 
     def pickable(self) -> list[CharacterView]:
         return [self.view]

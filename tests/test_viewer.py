@@ -559,3 +559,15 @@ def test_apps_use_only_the_public_framework_api():
     for path in Path(apps.__file__).parent.glob("*.py"):
         text = path.read_text()
         assert "viewer._" not in text and "._owned" not in text, path.name
+
+
+def test_library_takes_path_objects(shared_data):
+    # regression: Library and start() called .startswith on their arguments
+    from pathlib import Path
+
+    from animkit.viewer.library import Library
+
+    f = Path(shared_data) / "bvh/bvh-toolbox/walk01.bvh"
+    lib = Library([f], folder=Path(shared_data) / "bvh/bandai_namco")
+    assert "walk01.bvh" in lib.choices()
+    assert lib.open("walk01.bvh").motion.num_frames == 101

@@ -43,7 +43,7 @@ def start(
     from .framework import Viewer
     from .library import Library
 
-    names = list(files)
+    names = [os.fspath(f) for f in files]  # str or os.PathLike
     if not names and folder is None:
         names, initial = BUILTIN_FILES, ["builtin:walk"]
     else:

@@ -208,10 +208,10 @@ class Library:
     ) -> None:
         self.up = up  # see load_entry
         self.allowed: dict[str, str] = {}  # label -> absolute path (or builtin:)
-        for f in files:
+        for f in map(os.fspath, files):
             key = f if f.startswith("builtin:") else os.path.basename(f)
             self.allowed[key] = f if f.startswith("builtin:") else os.path.abspath(f)
-        self.folder = os.path.abspath(folder) if folder else None
+        self.folder = os.path.abspath(os.fspath(folder)) if folder else None
         if self.folder:
             for fn in sorted(os.listdir(self.folder)):
                 full = os.path.join(self.folder, fn)

@@ -23,7 +23,7 @@ from ...kinematics import end_site_positions, forward_kinematics
 from ...motion import Posture
 from ..framework import App, Click, Player, pick_joint
 
-ORDER = 40
+ORDER = 70
 
 MODES = ("One effector", "Pin hands and feet", "FABRIK points")
 CLICK_SETS = ("End effector", "Base")

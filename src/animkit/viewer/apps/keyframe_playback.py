@@ -17,7 +17,7 @@ from ...motion import KeyframeMotion, Motion
 from ..framework import App, CharacterView, Track
 from . import _interp_common as common
 
-ORDER = 15
+ORDER = 45
 CURVES = ("step", "linear", "hermite", "squad")
 SHOW = ("keyframes, mocap and keys", "keyframes only", "mocap only")
 MOCAP_SIDE = 1.0  # display metres: the mocap 1 m to the side of the keyframe motion

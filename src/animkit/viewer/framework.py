@@ -1323,9 +1323,16 @@ class Viewer:
                 np.linalg.norm(target - np.asarray(cam.look_at)),
             )
             if reset or moved > 1e-3 * dist:
-                with c.atomic():
-                    cam.position = tuple(eye)
-                    cam.look_at = tuple(target)
+                try:
+                    with c.atomic():
+                        cam.position = tuple(eye)
+                        cam.look_at = tuple(target)
+                except RuntimeError:
+                    # viser updates a tab's camera state from its own thread; a set that meets
+                    # it mid-update ("deque mutated during iteration") is simply redone on the
+                    # next frame (the follower keeps its state)
+                    self._reframe = self._reframe or bool(reset)
+                    continue
         if client is None:
             self._reframe = False
 

@@ -1294,6 +1294,7 @@ class Viewer:
             self.server.initial_camera.position = tuple(eye)
             self.server.initial_camera.look_at = tuple(target)
         clients = [client] if client is not None else list(self.server.get_clients().values())
+        retry = False
         for c in clients:
             cam = c.camera
             if cam.image_width <= 0 or cam.image_height <= 0:
@@ -1331,10 +1332,10 @@ class Viewer:
                     # viser updates a tab's camera state from its own thread; a set that meets
                     # it mid-update ("deque mutated during iteration") is simply redone on the
                     # next frame (the follower keeps its state)
-                    self._reframe = self._reframe or bool(reset)
+                    retry = retry or bool(reset)
                     continue
         if client is None:
-            self._reframe = False
+            self._reframe = retry
 
     # ------------------------------------------------------------------ input
 

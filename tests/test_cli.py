@@ -361,3 +361,14 @@ def test_info_advises_only_the_right_conversion(shared_data, tmp_path, capsys):
     capsys.readouterr()
     assert run("info", "--json", out) == 0
     assert json.loads(capsys.readouterr().out)["up"] == "y"
+
+
+def test_warnings_name_the_file_once(shared_data, capsys):
+    # regression (fresh-clone trial): "warning: F: F: weights renormalised ..."
+    from animkit.cli import main
+
+    f = shared_data / "gltf/khronos_via_delfem2/CesiumMan.glb"
+    assert main(["info", "--json", str(f), str(shared_data / "bvh/bvh-toolbox/walk01.bvh")]) == 0
+    err = capsys.readouterr().err
+    assert "weights renormalised" in err
+    assert f"{f}: {f}:" not in err

@@ -115,7 +115,8 @@ def _group_warnings(collected: list[str]) -> list[str]:
 
 def _print_warnings(collected: list[str], prefix: str = "") -> None:
     for w in _group_warnings(collected):
-        print(f"animkit: warning: {prefix}{w}", file=sys.stderr)
+        named = prefix and w.startswith(prefix.rstrip(": "))  # the loader named the file
+        print(f"animkit: warning: {'' if named else prefix}{w}", file=sys.stderr)
 
 
 # ---------------------------------------------------------------------------- commands

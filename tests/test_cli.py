@@ -372,3 +372,18 @@ def test_warnings_name_the_file_once(shared_data, capsys):
     err = capsys.readouterr().err
     assert "weights renormalised" in err
     assert f"{f}: {f}:" not in err
+
+
+def test_render_on_a_character_with_a_joint_map(shared_data, tmp_path, capsys):
+    # regression (fresh-clone trial): `render --on` told users to pass mapping=, which the
+    # command line could not do
+    from animkit.cli import main
+
+    f = str(shared_data / "bvh/fairmotion_synthetic/sinusoidal.bvh")
+    out = tmp_path / "s.png"
+    assert main(["render", f, "--on", "builtin:character", "-o", str(out)]) == 2
+    assert "--map" in capsys.readouterr().err
+    args = ["render", f, "--on", "builtin:character", "--map", "base=pelvis,child1=spine"]
+    assert main([*args, "-o", str(out)]) == 0
+    assert out.stat().st_size > 0
+    assert main([*args[:-1], "base", "-o", str(out)]) == 2  # malformed map

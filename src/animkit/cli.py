@@ -302,6 +302,17 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_map(spec: str) -> dict[str, str]:
+    """``"A=B,C=D"`` -> ``{"A": "B", "C": "D"}`` (--map)."""
+    out: dict[str, str] = {}
+    for part in filter(None, (p.strip() for p in spec.split(","))):
+        a, sep, b = part.partition("=")
+        if not sep or not a.strip() or not b.strip():
+            raise _UsageError(f"--map: expected MOTION_JOINT=CHARACTER_JOINT, got {part!r}")
+        out[a.strip()] = b.strip()
+    return out
+
+
 def _parse_vec(spec: str, what: str) -> np.ndarray:
     try:
         v = np.array([float(x) for x in spec.split(",")])
@@ -354,7 +365,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         target = _load(args.on, args, collected)
         if not isinstance(target, Character):
             raise _UsageError("--on needs a skinned character (.glb/.gltf or builtin:character)")
-        motion = target.bind(motion)
+        motion = target.bind(motion, _parse_map(args.map) if args.map else None)
         character = target
     motion = _convert_options(motion, argparse.Namespace(scale=args.scale, up=None, fps=None))
     if args.scale is not None:
@@ -540,6 +551,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--on",
         metavar="CHARACTER",
         help="play the motion on this skinned character (by joint names)",
+    )
+    sp.add_argument(
+        "--map",
+        metavar="A=B,...",
+        help="with --on: motion joint A drives character joint B, for names that do not match "
+        "(e.g. --map Hips=pelvis,Spine=spine); the other joints still match by name",
     )
     sp.add_argument(
         "--azimuth", type=float, default=30.0, help="camera azimuth in degrees (0: from +Z)"

@@ -751,7 +751,7 @@ class Character:
             raise MotionError(
                 "bind(): no joint of the character matches a joint of the motion by name "
                 f"(character: {_some(dst.names)}; motion: {_some(src_names)}); "
-                "pass mapping={motion joint: character joint}"
+                "pass mapping={motion joint: character joint} (animkit render: --map A=B,...)"
             )
         unmatched = [dst.names[j] for j in np.nonzero(match < 0)[0]]
         if unmatched:

@@ -263,6 +263,7 @@ def test_screenshot_shows_the_character(browser, viewer, tmp_path):
 
 def test_play_pause_changes_and_freezes_the_readout(browser, viewer):
     page = open_page(browser, viewer)
+    pick_app(page, viewer, "Motion playback")  # an app that plays (an earlier test moved on)
     if readout(page)[2] == "paused":
         page.get_by_role("button", name="Play / Pause").click()
     assert wait_for(lambda: readout(page)[2] == "playing")
@@ -318,6 +319,7 @@ def test_two_tabs_at_once(browser, viewer):
 def test_keyboard_shortcuts(browser, viewer):
     """The reference program's keys: s pauses, n steps while paused, m switches app."""
     page = open_page(browser, viewer)
+    pick_app(page, viewer, "Motion playback")  # an app with frames to step through
     if readout(page)[2] == "paused":
         page.get_by_role("button", name="Play / Pause").click()
         assert wait_for(lambda: readout(page)[2] == "playing")

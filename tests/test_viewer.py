@@ -586,3 +586,18 @@ def test_floor_stays_under_a_walk_carried_on_by_root_motion(make_viewer):
     assert abs(centre[2]) > 60  # it has walked far beyond the floor's first extent
     floor = np.asarray(v.scene._handle_from_node_name["/floor"].position)
     assert np.max(np.abs((centre - floor)[[0, 2]])) < 30  # still standing on the floor
+
+
+def test_no_joint_sphere_for_a_static_ground_joint(make_viewer, shared_data):
+    # regression (fresh-clone trial): Bandai's joint_Root stayed on the floor as a yellow dot
+    f = shared_data / "bvh/bandai_namco/dataset-1_walk_normal_002.bvh"
+    v = make_viewer([str(f)])
+    v.tick(0.1)
+    view = v.app.players[0].view if hasattr(v.app, "players") else None
+    if view is None:
+        pytest.skip("the playback app keeps no players list")
+    sk = view.entry.skeleton
+    pts = np.asarray(view.joints_h.points)
+    assert len(pts) == len(sk) - 1
+    root = view.positions[sk.index("joint_Root")]
+    assert np.min(np.linalg.norm(pts - root, axis=-1)) > 0.05  # nothing drawn at joint_Root

@@ -340,6 +340,8 @@ class CharacterView:
         sk = entry.skeleton
         self.links = bone_links(entry.motion)
         self.body = body_root(entry.motion)
+        # joint spheres for the body only (not a static ground joint above it)
+        self.drawn_joints = np.array([self.body, *sk.descendants(self.body)], dtype=np.int64)
         self.positions = np.zeros((len(sk), 3))
         self.frames: SegmentFrames | None = None
         self.bones_h = self.joints_h = None
@@ -379,7 +381,7 @@ class CharacterView:
             )
             self.joints_h = scene.add_point_cloud(
                 f"{self.root}/joints",
-                np.zeros((len(sk), 3)),
+                np.zeros((len(self.drawn_joints), 3)),
                 JOINT_RGB,
                 point_size=JOINT_SIZE,
                 point_shape="circle",
@@ -413,7 +415,7 @@ class CharacterView:
                 segs = np.concatenate([segs, np.stack([pos[sk.end_site_parents], es], axis=1)])
             if len(segs):
                 self.bones_h.points = segs.astype(np.float32)
-            self.joints_h.points = pos.astype(np.float32)
+            self.joints_h.points = pos[self.drawn_joints].astype(np.float32)
         if self.meshes and self._mesh_shown:
             world = np.concatenate([frames.rotations, frames.positions[..., None]], axis=-1)
             for h, sm in self.meshes:

@@ -392,7 +392,7 @@ class CharacterView:
         char = self.entry.character
         if mesh and not self.meshes and char is not None:
             for k, sm in enumerate(char.meshes):
-                h = self.viewer.mesh_node(self.entry, k, self.colour)
+                h = self.viewer.mesh_node(self.entry, k, self.colour, view=self)
                 h.opacity = self.opacity
                 self.meshes.append((h, sm))
         for h, _ in self.meshes:
@@ -434,6 +434,7 @@ class CharacterView:
         for h, _ in self.meshes:
             h.visible = False
         self.meshes = []
+        self.viewer._release_meshes(self)
 
 
 class Player:
@@ -782,6 +783,7 @@ class Viewer:
         self._stop = threading.Event()
         self._pending: list = []
         self._meshes: dict[int, tuple[Entry, dict[int, Any]]] = {}
+        self._mesh_views: dict[int, set[int]] = {}  # entry id -> ids of views drawing it
         self._app_keys: list = []
         self._builtin_character: Entry | None = None
         self._last_strip = ""
@@ -1004,11 +1006,13 @@ class Viewer:
 
     # ------------------------------------------------------------------ meshes
 
-    def mesh_node(self, entry: Entry, k: int, colour=BODY_RGB):
+    def mesh_node(self, entry: Entry, k: int, colour=BODY_RGB, view: Any = None):
         """The scene mesh that shows mesh ``k`` of an entry's character, made once per entry
         and shared by every app (its vertices are re-sent each frame; its faces once). Removed
-        with the entry (:meth:`remove_entry`); an app's own entries (not loaded files) lose
-        theirs when the app stops."""
+        with the entry (:meth:`remove_entry`); for an app's own entries (not loaded files),
+        when the last view drawing it is removed."""
+        if view is not None:
+            self._mesh_views.setdefault(id(entry), set()).add(id(view))
         slot = self._meshes.setdefault(id(entry), (entry, {}))[1]
         h = slot.get(k)
         if h is not None:
@@ -1017,7 +1021,20 @@ class Viewer:
         slot[k] = h
         return h
 
+    def _release_meshes(self, view: Any) -> None:
+        """A view stopped drawing its entry: an app's own entry (not a loaded file) whose last
+        view is gone takes its mesh nodes with it."""
+        entry = view.entry
+        users = self._mesh_views.get(id(entry))
+        if users is None:
+            return
+        users.discard(id(view))
+        if not users and entry not in self.library.entries:
+            self._mesh_views.pop(id(entry), None)
+            self._drop_meshes(entry)
+
     def _drop_meshes(self, entry: Entry) -> None:
+        self._mesh_views.pop(id(entry), None)
         _, slot = self._meshes.pop(id(entry), (None, {}))
         for h in slot.values():
             h.remove()
@@ -1126,10 +1143,6 @@ class Viewer:
             if self.app is not None:
                 t = self.app.time()
                 self._guard(self.app.stop)
-            # an app's own characters (not loaded files) take their mesh nodes with it
-            for entry, _ in list(self._meshes.values()):
-                if entry not in self.library.entries:
-                    self._drop_meshes(entry)
             for cmd in self._app_keys:
                 cmd.remove()
             self._app_keys = []

@@ -573,21 +573,6 @@ def test_library_takes_path_objects(shared_data):
     assert lib.open("walk01.bvh").motion.num_frames == 101
 
 
-def test_floor_stays_under_a_walk_carried_on_by_root_motion(make_viewer):
-    # regression (fresh-clone trial): the built-in walk with root motion left the fixed 60 m
-    # floor within half a minute, and the character floated over white space
-    v = make_viewer(["builtin:walk"])
-    v.open_file("builtin:walk")
-    v.set_root_motion(True)
-    for _ in range(90 * 10):  # 90 s of playback in 0.1 s frames
-        v.tick(0.1)
-    pts = np.asarray(v.app.framing_points())
-    centre = np.median(pts, axis=0)
-    assert abs(centre[2]) > 60  # it has walked far beyond the floor's first extent
-    floor = np.asarray(v.scene._handle_from_node_name["/floor"].position)
-    assert np.max(np.abs((centre - floor)[[0, 2]])) < 30  # still standing on the floor
-
-
 def test_no_joint_sphere_for_a_static_ground_joint(make_viewer, shared_data):
     # regression (fresh-clone trial): Bandai's joint_Root stayed on the floor as a yellow dot
     f = shared_data / "bvh/bandai_namco/dataset-1_walk_normal_002.bvh"

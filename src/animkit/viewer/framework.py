@@ -822,9 +822,7 @@ class Viewer:
             scene.configure_default_lights(True, cast_shadow=False)
         else:
             scene.configure_default_lights(True, cast_shadow=True)
-        n = 30  # checkered floor of 1 m tiles, 60 m wide, kept under the characters
-        self._floor = scene.add_frame("/floor", show_axes=False)
-        self._floor_at = (0.0, 0.0)
+        n = 30  # checkered floor of 1 m tiles
         light, dark = [], []
         for i in range(-n, n):
             for k in range(-n, n):
@@ -1304,7 +1302,6 @@ class Viewer:
         reset = self._reframe if reset is None else reset
         if points is None or len(points) == 0:
             return
-        self._move_floor(np.asarray(points))
         if reset and client is None:
             eye, target = frame_points(
                 points,
@@ -1359,16 +1356,6 @@ class Viewer:
                     continue
         if client is None:
             self._reframe = retry
-
-    def _move_floor(self, points: NDArray) -> None:
-        """Keep the floor under the characters: a walk carried on by root motion leaves any
-        fixed floor behind. It moves by whole pairs of tiles, so the checker pattern stays
-        put on the ground."""
-        c = np.median(points.reshape(-1, 3), axis=0)
-        at = (2.0 * np.round(c[0] / 2.0), 2.0 * np.round(c[2] / 2.0))
-        if np.all(np.isfinite(at)) and at != self._floor_at:
-            self._floor_at = at
-            self._floor.position = (at[0], 0.0, at[1])
 
     # ------------------------------------------------------------------ input
 

@@ -586,3 +586,39 @@ def test_no_joint_sphere_for_a_static_ground_joint(make_viewer, shared_data):
     assert len(pts) == len(sk) - 1
     root = view.positions[sk.index("joint_Root")]
     assert np.min(np.linalg.norm(pts - root, axis=-1)) > 0.05  # nothing drawn at joint_Root
+
+
+def test_floor_stays_under_a_walk_carried_on_by_root_motion(make_viewer):
+    # regression (fresh-clone trial): the built-in walk with root motion left the fixed 60 m
+    # floor within half a minute, and the character floated over white space
+    v = make_viewer(["builtin:walk"])
+    v.open_file("builtin:walk")
+    v.set_root_motion(True)
+    for _ in range(90 * 10):  # 90 s of playback in 0.1 s frames
+        v.tick(0.1)
+    pts = np.asarray(v.app.framing_points())
+    centre = np.median(pts, axis=0)
+    assert abs(centre[2]) > 60  # it has walked far beyond the floor's first extent
+    floor = np.asarray(v.scene._handle_from_node_name["/floor"].position)
+    assert np.max(np.abs((centre - floor)[[0, 2]])) < 30  # still standing on the floor
+
+
+def test_camera_frames_only_what_is_drawn_of_a_static_ground_joint_skeleton(
+    make_viewer, shared_data
+):
+    # regression (CI): with Bandai's joint_Root no longer drawn, the framing points still held
+    # it (on the floor at the origin, 5 m from the running body), so the settled camera was
+    # centred beside the character
+    f = shared_data / "bvh/bandai_namco/dataset-2_run_normal_001.bvh"
+    v = make_viewer([str(f)])
+    v.tick(0.1)
+    view = v.app.players[0].view
+    sk = view.entry.skeleton
+    root = view.positions[sk.index("joint_Root")]
+    pts = np.asarray(v.app.framing_points())
+    assert np.min(np.linalg.norm(pts - root, axis=-1)) > 0.5  # joint_Root is 5 m away
+    drawn = np.asarray(view.joints_h.points)
+    lo, hi = drawn.min(axis=0), drawn.max(axis=0)
+    span = float((hi - lo).max())
+    inside = np.all((pts >= lo - span) & (pts <= hi + span), axis=1)
+    assert inside.all()  # every framed point is near the drawn body

@@ -423,7 +423,7 @@ class CharacterView:
                 v = linear_blend_skinning(bones, sm.bone_indices, sm.bone_weights, sm.mesh.vertices)
                 h.set_vertices(v[0] * s + o)
                 skins.append(v[0] * s + o)
-        self.points = _body_points(pos, es, skins)
+        self.points = _body_points(pos[self.drawn_joints], es, skins)
         return frames
 
     def remove(self) -> None:
@@ -822,7 +822,9 @@ class Viewer:
             scene.configure_default_lights(True, cast_shadow=False)
         else:
             scene.configure_default_lights(True, cast_shadow=True)
-        n = 30  # checkered floor of 1 m tiles
+        n = 30  # checkered floor of 1 m tiles, 60 m wide, kept under the characters
+        self._floor = scene.add_frame("/floor", show_axes=False)
+        self._floor_at = (0.0, 0.0)
         light, dark = [], []
         for i in range(-n, n):
             for k in range(-n, n):
@@ -1302,6 +1304,7 @@ class Viewer:
         reset = self._reframe if reset is None else reset
         if points is None or len(points) == 0:
             return
+        self._move_floor(np.asarray(points))
         if reset and client is None:
             eye, target = frame_points(
                 points,
@@ -1356,6 +1359,16 @@ class Viewer:
                     continue
         if client is None:
             self._reframe = retry
+
+    def _move_floor(self, points: NDArray) -> None:
+        """Keep the floor under the characters: a walk carried on by root motion leaves any
+        fixed floor behind. It moves by whole pairs of tiles, so the checker pattern stays
+        put on the ground."""
+        c = np.median(points.reshape(-1, 3), axis=0)
+        at = (2.0 * np.round(c[0] / 2.0), 2.0 * np.round(c[2] / 2.0))
+        if np.all(np.isfinite(at)) and at != self._floor_at:
+            self._floor_at = at
+            self._floor.position = (at[0], 0.0, at[1])
 
     # ------------------------------------------------------------------ input
 

@@ -54,8 +54,8 @@ class MultipleInterpolationApp(App):
         "A blend space (`BlendSpace`): example motions at points of a parameter plane (the "
         "square on the floor the character stands on, each example a labelled dot). Drag the "
         "handle over the plane (or use the sliders) to move the parameter point; its weights "
-        "(shown, and as the dots' "
-        "redness) blend the time-aligned examples, and the blended character plays in place. "
+        "(shown, and as the dots' colour, grey to magenta) blend the time-aligned examples, "
+        "and the blended character plays in place. "
         "With three or more loaded motions on one skeleton they are the examples, at their "
         "measured speed and turn rate."
     )
@@ -280,8 +280,9 @@ class MultipleInterpolationApp(App):
         w = self.weights()
         p = self.point()
         self.view.update(self.space.sample(p, self.phase * self.duration()))
-        red = np.array([[40, 40, 40]]) + w[:, None] * np.array([[200, -10, -10]])
-        self.dots.colors = np.clip(red, 0, 255).astype(np.uint8)
+        # grey to magenta: a weighted dot must not look like the character's orange-brown
+        tint = np.array([[40, 40, 40]]) + w[:, None] * np.array([[200, -10, 200]])
+        self.dots.colors = np.clip(tint, 0, 255).astype(np.uint8)
         for lab, n, x in zip(self.labels, self.names, w, strict=True):
             lab.text = f"{n} {x:.2f}"
         rows = " | ".join(f"{n} **{x:.2f}**" for n, x in zip(self.names, w, strict=True))

@@ -109,7 +109,7 @@ def smoothstep(s: ArrayLike) -> NDArray[np.float64]:
 def _check_skeletons(a: Skeleton, b: Skeleton, what: str) -> None:
     if a is b:
         return
-    if not a.is_equivalent(b):
+    if not a.same_topology(b):
         raise MotionError(
             f"{what}: the motions are on different skeletons ({a!r} vs {b!r}: joint names or "
             "topology differ); retarget one first"
@@ -147,7 +147,10 @@ def _cat(sk: Skeleton, parts: list[PoseArrays]) -> PoseArrays:
 
 def _motion(sk: Skeleton, arr: PoseArrays, ft: float, name: str) -> Motion:
     rot = np.array(arr.rotations, dtype=np.float64)
-    rot /= np.linalg.norm(rot, axis=-1, keepdims=True)
+    n = np.linalg.norm(rot, axis=-1, keepdims=True)
+    off = np.abs(n - 1.0) > 1e-12  # keep exact copies of input frames bit for bit
+    if off.any():
+        rot = np.where(off, rot / n, rot)
     return Motion._from_owned(
         sk,
         rot,
@@ -301,8 +304,29 @@ class Clip:
 
     def sample_arrays(self, times: ArrayLike, frame_time: float | None = None) -> PoseArrays:
         """Poses at ``times`` seconds *of the motion* (clamped to the used range)."""
+        m = self._motion
         t = np.clip(np.asarray(times, dtype=np.float64), self._begin, self._end)
-        return self._motion.sample_arrays(t, "clamp")
+        arr = m.sample_arrays(t, "clamp")
+        # times on the frame grid give the motion's own frames, bit for bit
+        x = t / m.frame_time
+        k = np.rint(x)
+        on = np.abs(x - k) < 1e-6
+        if on.any():
+            idx = np.clip(k[on].astype(np.int64), 0, m.num_frames - 1)
+            rot = np.array(arr.rotations)
+            rot[on] = m.rotations[idx]
+            root = np.array(arr.root_positions)
+            root[on] = m.root_positions[idx]
+            tr = arr.translations
+            if tr is not None:
+                tr = np.array(tr)
+                tr[on] = m.translations[idx]
+            sc = arr.scales
+            if sc is not None:
+                sc = np.array(sc)
+                sc[on] = m.scales[idx]
+            arr = PoseArrays(rot, root, tr, sc)
+        return arr
 
     def segment(self, frame_time: float | None = None) -> Motion:
         """The used range as a Motion: frames at ``begin + k * frame_time`` (default the
@@ -467,8 +491,8 @@ class _Body:
 
     __slots__ = ("body", "chain", "fwd", "sk")
 
-    def __init__(self, motion: Motion) -> None:
-        self.sk = motion.skeleton
+    def __init__(self, motion: Motion, skeleton: Skeleton | None = None) -> None:
+        self.sk = motion.skeleton if skeleton is None else skeleton
         self.body = body_root(motion)
         self.fwd = forward_axis(motion)
 
@@ -525,18 +549,21 @@ def _alignment(
     target: PoseArrays,
     source: PoseArrays,
     align: Align,
+    target_fwd: NDArray | None = None,
     what: str = "align",
 ) -> tuple[NDArray, NDArray]:
     """``(q, d)`` that puts pose ``source`` (one frame, of the motion to move) onto pose
-    ``target`` (one frame) by ``align``."""
+    ``target`` (one frame) by ``align``; headings use each motion's own forward axis
+    (``target_fwd`` for the target, default the source's)."""
     sk, body = info.sk, info.body
+    tfwd = info.fwd if target_fwd is None else target_fwd
     ident = np.array([1.0, 0.0, 0.0, 0.0])
     if not isinstance(align, str):
         raise MotionError(f"{what} must be a string, got {type(align).__name__}")
     if align == "none":
         return ident, np.zeros(3)
     if align == "facing":
-        ga, ha = ground_frames(sk, target, body, info.fwd)
+        ga, ha = ground_frames(sk, target, body, tfwd)
         gb, hb = ground_frames(sk, source, body, info.fwd)
         q = yaw_quaternions(ha[0] - hb[0])
         d = ga[0] - quat_apply(q, gb[0])
@@ -618,8 +645,9 @@ def connect(a: Motion | Clip, b: Motion | Clip, *, align: Align = "facing") -> M
     nb = _grid_count(cb.duration, ft)
     arr_a = ca.sample_arrays(ca.begin + np.arange(na) * ft)
     arr_b = cb.sample_arrays(cb.begin + np.arange(nb) * ft)
-    info = _Body(cb.motion)
-    q, d = _alignment(info, _slice(arr_a, slice(na - 1, na)), _slice(arr_b, slice(0, 1)), align)
+    info = _Body(cb.motion, sk)
+    tf = forward_axis(ca.motion)
+    q, d = _alignment(info, _slice(arr_a, slice(na - 1, na)), _slice(arr_b, slice(0, 1)), align, tf)
     arr_b = _place(sk, arr_b, info.body, q, d)
     out = _cat(sk, [_slice(arr_a, slice(0, na - 1)), arr_b])
     return _motion(sk, out, ft, _name(ca, cb, "+"))
@@ -693,10 +721,10 @@ def crossfade(
     k1 = int(np.searchsorted(t, lead + span + _EPS_T))  # first frame after the overlap
     arr_a = ca.sample_arrays(ca.begin + t[:k1])
     arr_b = cb.sample_arrays(cb.begin + (t[k0:] - lead))
-    info = _Body(cb.motion)
+    info = _Body(cb.motion, sk)
     src = cb.sample_arrays([cb.begin])
     dst = ca.sample_arrays([ca.blend_out])
-    q, d = _alignment(info, dst, src, align)
+    q, d = _alignment(info, dst, src, align, forward_axis(ca.motion))
     arr_b = _place(sk, arr_b, info.body, q, d)
     if k1 > k0:
         m = k1 - k0
@@ -944,11 +972,12 @@ def inertialize(
     arr_a = ca.sample_arrays(ca.begin + t[:k0])
     s = t[k0:] - lead  # seconds since the switch (>= 0)
     arr_b = cb.sample_arrays(cb.begin + s)
-    info = _Body(cb.motion)
+    info = _Body(cb.motion, sk)
     # the two poses either side of the switch (unclamped a: its own motion's frames)
     pa = ca.motion.sample_arrays([max(t_at - ft, 0.0), t_at], "clamp")
     pb = cb.sample_arrays([cb.begin, cb.begin + ft])
-    q, d = _alignment(info, _slice(pa, slice(1, 2)), _slice(pb, slice(0, 1)), align)
+    tf = forward_axis(ca.motion)
+    q, d = _alignment(info, _slice(pa, slice(1, 2)), _slice(pb, slice(0, 1)), align, tf)
     arr_b = _place(sk, arr_b, info.body, q, d)
     pb = _place(sk, pb, info.body, q, d)
     tr = any(x.translations is not None for x in (arr_a, arr_b, pa, pb))
@@ -1063,7 +1092,7 @@ class Sequencer:
         self._halflife = hl
         self._settle = spring_settle_time(hl)
         self._sk = cl[0].skeleton
-        self._info = [_Body(c.motion) for c in cl]  # per instance, no global cache
+        self._info = [_Body(c.motion, cl[0].skeleton) for c in cl]  # per instance, no global cache
         self._queue: list[int] = []
         self._time = 0.0
         i = self._check_index(start, "start")
@@ -1202,7 +1231,7 @@ class Sequencer:
         nxt = self._clips[i]
         at = self._pose(cur, [lead])
         src = nxt.sample_arrays([nxt.begin])
-        q, d = _alignment(self._info[i], at, src, self._align)
+        q, d = _alignment(self._info[i], at, src, self._align, self._info[cur.index].fwd)
         self._prev = cur
         self._cur = _Playing(i, nxt, q, d, cur.start + lead)
         self._switch = self._cur.start
@@ -1233,8 +1262,7 @@ class Sequencer:
         # switches due by now (several for a long dt)
         for _ in range(10000):
             if self._state == "transition" and self._time - self._switch >= self._span:
-                self._state = "next"
-                self._inert = None
+                self._state = "next"  # an inertialization offset keeps decaying
             lead = self._lead(self._cur.clip)
             if self._time - self._cur.start >= lead and lead > 0:
                 self._do_switch()
@@ -1246,25 +1274,24 @@ class Sequencer:
         """The posture at the current stream time."""
         local = self._time - self._cur.start
         arr = self._pose(self._cur, [local])
-        if self._state == "transition":
-            e = self._time - self._switch
-            if self._inert is not None:
-                x_rot, v_rot, x_root, v_root, x_tr, v_tr = self._inert
-                hl = self._halflife
-                rot = quat_mul(quat_from_rotvec(spring_decay(x_rot, v_rot, e, hl)), arr.rotations)
-                root = arr.root_positions + spring_decay(x_root, v_root, e, hl)
-                trn = arr.translations
-                if x_tr is not None:
-                    trn = _full_arrays(self._sk, arr, 1, True, False).translations
-                    trn = trn + spring_decay(x_tr, v_tr, e, hl)
-                arr = PoseArrays(rot, root, trn, arr.scales)
-            elif self._prev is not None:
-                p = self._prev
-                pa = self._pose(p, [self._time - p.start])
-                w = float(smoothstep(e / self._span)) if self._span > 0 else 1.0
-                pa_p = Posture(self._sk, pa.rotations[0], pa.root_positions[0], *_tail(pa))
-                pb_p = Posture(self._sk, arr.rotations[0], arr.root_positions[0], *_tail(arr))
-                return interpolate(pa_p, pb_p, w)
+        e = self._time - self._switch
+        if self._inert is not None:
+            x_rot, v_rot, x_root, v_root, x_tr, v_tr = self._inert
+            hl = self._halflife
+            rot = quat_mul(quat_from_rotvec(spring_decay(x_rot, v_rot, e, hl)), arr.rotations)
+            root = arr.root_positions + spring_decay(x_root, v_root, e, hl)
+            trn = arr.translations
+            if x_tr is not None:
+                trn = _full_arrays(self._sk, arr, 1, True, False).translations
+                trn = trn + spring_decay(x_tr, v_tr, e, hl)
+            arr = PoseArrays(rot, root, trn, arr.scales)
+        elif self._state == "transition" and self._prev is not None:
+            p = self._prev
+            pa = self._pose(p, [self._time - p.start])
+            w = float(smoothstep(e / self._span)) if self._span > 0 else 1.0
+            pa_p = Posture(self._sk, pa.rotations[0], pa.root_positions[0], *_tail(pa))
+            pb_p = Posture(self._sk, arr.rotations[0], arr.root_positions[0], *_tail(arr))
+            return interpolate(pa_p, pb_p, w)
         return Posture(self._sk, arr.rotations[0], arr.root_positions[0], *_tail(arr))
 
     def __repr__(self) -> str:

@@ -146,11 +146,9 @@ def _cat(sk: Skeleton, parts: list[PoseArrays]) -> PoseArrays:
 
 
 def _motion(sk: Skeleton, arr: PoseArrays, ft: float, name: str) -> Motion:
+    # rotations here are input frames, slerps and products of unit quaternions: unit to
+    # rounding, so they are taken as they are (input frames stay bit for bit)
     rot = np.array(arr.rotations, dtype=np.float64)
-    n = np.linalg.norm(rot, axis=-1, keepdims=True)
-    off = np.abs(n - 1.0) > 1e-12  # keep exact copies of input frames bit for bit
-    if off.any():
-        rot = np.where(off, rot / n, rot)
     return Motion._from_owned(
         sk,
         rot,
@@ -305,12 +303,20 @@ class Clip:
     def sample_arrays(self, times: ArrayLike, frame_time: float | None = None) -> PoseArrays:
         """Poses at ``times`` seconds *of the motion* (clamped to the used range)."""
         m = self._motion
-        t = np.clip(np.asarray(times, dtype=np.float64), self._begin, self._end)
-        arr = m.sample_arrays(t, "clamp")
-        # times on the frame grid give the motion's own frames, bit for bit
+        t = np.clip(np.asarray(times, dtype=np.float64).reshape(-1), self._begin, self._end)
+        # times on the frame grid give the motion's own frames, bit for bit (and no slerp)
         x = t / m.frame_time
         k = np.rint(x)
         on = np.abs(x - k) < 1e-6
+        if on.all():
+            idx = np.clip(k.astype(np.int64), 0, m.num_frames - 1)
+            return PoseArrays(
+                m.rotations[idx],
+                m.root_positions[idx],
+                None if m.translations is None else m.translations[idx],
+                None if m.scales is None else m.scales[idx],
+            )
+        arr = m.sample_arrays(t, "clamp")
         if on.any():
             idx = np.clip(k[on].astype(np.int64), 0, m.num_frames - 1)
             rot = np.array(arr.rotations)
@@ -486,6 +492,18 @@ def _as_clip(x: Any, what: str) -> Clip:
 # ------------------------------------------------------------------------------------------
 
 
+_FWD_FRAMES = 512
+
+
+def _forward(motion: Motion) -> NDArray[np.float64]:
+    """:func:`animkit.trajectory.forward_axis`, estimated over at most 512 frames spread over
+    the motion (all frames of a shorter one)."""
+    n = motion.num_frames
+    if n <= _FWD_FRAMES:
+        return forward_axis(motion)
+    return forward_axis(motion[:: math.ceil(n / _FWD_FRAMES)])
+
+
 class _Body:
     """What placement needs to know about one motion: the body joint and its forward axis."""
 
@@ -494,7 +512,7 @@ class _Body:
     def __init__(self, motion: Motion, skeleton: Skeleton | None = None) -> None:
         self.sk = motion.skeleton if skeleton is None else skeleton
         self.body = body_root(motion)
-        self.fwd = forward_axis(motion)
+        self.fwd = _forward(motion)
 
 
 def _world_body(sk: Skeleton, arr: PoseArrays, body: int):
@@ -646,7 +664,7 @@ def connect(a: Motion | Clip, b: Motion | Clip, *, align: Align = "facing") -> M
     arr_a = ca.sample_arrays(ca.begin + np.arange(na) * ft)
     arr_b = cb.sample_arrays(cb.begin + np.arange(nb) * ft)
     info = _Body(cb.motion, sk)
-    tf = forward_axis(ca.motion)
+    tf = _forward(ca.motion)
     q, d = _alignment(info, _slice(arr_a, slice(na - 1, na)), _slice(arr_b, slice(0, 1)), align, tf)
     arr_b = _place(sk, arr_b, info.body, q, d)
     out = _cat(sk, [_slice(arr_a, slice(0, na - 1)), arr_b])
@@ -703,8 +721,9 @@ def crossfade(
     :func:`animkit.interpolation.interpolate` (per-joint slerp, linear positions).
 
     Frames before the overlap are a's (sampled at ``a.begin + k dt``), frames after it are
-    the aligned b's, exactly. The result has a's frame interval and lasts
-    ``(a.blend_out - a.begin) + b.duration``.
+    the aligned b's, exactly. The overlap starts on a's frame grid (a's blend-out start
+    rounded to the nearest frame after begin) so that b's frames are not resampled. The
+    result has a's frame interval and lasts ``(a.blend_out - a.begin) + b.duration``.
 
     Raises:
         MotionError: different skeletons, ``duration`` negative / NaN / longer than the
@@ -714,7 +733,7 @@ def crossfade(
     _check_align(align, ca.skeleton)
     sk = ca.skeleton
     ft = ca.motion.frame_time
-    lead = ca.blend_out - ca.begin
+    lead = round((ca.blend_out - ca.begin) / ft) * ft  # the switch on a's frame grid
     n = _grid_count(lead + cb.duration, ft)
     t = np.arange(n) * ft
     k0 = int(np.searchsorted(t, lead - _EPS_T))  # first overlap frame
@@ -723,8 +742,8 @@ def crossfade(
     arr_b = cb.sample_arrays(cb.begin + (t[k0:] - lead))
     info = _Body(cb.motion, sk)
     src = cb.sample_arrays([cb.begin])
-    dst = ca.sample_arrays([ca.blend_out])
-    q, d = _alignment(info, dst, src, align, forward_axis(ca.motion))
+    dst = ca.sample_arrays([ca.begin + lead])
+    q, d = _alignment(info, dst, src, align, _forward(ca.motion))
     arr_b = _place(sk, arr_b, info.body, q, d)
     if k1 > k0:
         m = k1 - k0
@@ -937,7 +956,8 @@ def inertialize(
       linear; the velocity itself decays with ``halflife``) and crossfaded into b with
       :func:`smoothstep` over ``duration`` (default 0.3 s).
 
-    The first frame at the switch equals a's pose there and the velocity carries on.
+    The first frame at the switch equals a's pose there and the velocity carries on; the
+    switch is on a's frame grid (``at`` rounded to the nearest frame after a's begin).
 
     Raises:
         MotionError: different skeletons, ``at`` outside a's range or NaN, ``halflife`` or
@@ -965,7 +985,8 @@ def inertialize(
             )
     sk = ca.skeleton
     ft = ca.motion.frame_time
-    lead = t_at - ca.begin
+    lead = round((t_at - ca.begin) / ft) * ft  # the switch on a's frame grid
+    t_at = ca.begin + lead
     n = _grid_count(lead + cb.duration, ft)
     t = np.arange(n) * ft
     k0 = int(np.searchsorted(t, lead - _EPS_T))  # first frame of b
@@ -976,7 +997,7 @@ def inertialize(
     # the two poses either side of the switch (unclamped a: its own motion's frames)
     pa = ca.motion.sample_arrays([max(t_at - ft, 0.0), t_at], "clamp")
     pb = cb.sample_arrays([cb.begin, cb.begin + ft])
-    tf = forward_axis(ca.motion)
+    tf = _forward(ca.motion)
     q, d = _alignment(info, _slice(pa, slice(1, 2)), _slice(pb, slice(0, 1)), align, tf)
     arr_b = _place(sk, arr_b, info.body, q, d)
     pb = _place(sk, pb, info.body, q, d)
@@ -986,11 +1007,17 @@ def inertialize(
     pb = _full_arrays(sk, pb, 2, tr, False)
     arr_b = _full_arrays(sk, arr_b, len(s), tr, sc)
     x_rot, v_rot, x_root, v_root, x_tr, v_tr, wa = _local_offsets(pa, pb, ft, tr)
+    # frames after the decay are b's own: the spring's factor is below 2^-120 after 60
+    # halflives; the polynomial and the dead blend end at ``duration``
+    cut = 60.0 * hl if method == "spring" else dur
+    nw = int(np.searchsorted(s, cut, side="right"))
+    rest = _slice(arr_b, slice(nw, None))
+    arr_b = _slice(arr_b, slice(0, nw))
+    s = s[:nw]
     if method == "dead_blending":
         lam = math.log(2.0) / hl
         ext = (1.0 - np.exp(-lam * s)) / lam  # integral of the decaying velocity
-        wa_lin = wa
-        e_rot = quat_mul(quat_from_rotvec(wa_lin[None] * ext[:, None, None]), pa.rotations[1][None])
+        e_rot = quat_mul(quat_from_rotvec(wa[None] * ext[:, None, None]), pa.rotations[1][None])
         va = (pa.root_positions[1] - pa.root_positions[0]) / ft
         e_root = pa.root_positions[1] + va * ext[:, None]
         e_tr = None
@@ -1014,7 +1041,7 @@ def inertialize(
         if tr:
             trn = arr_b.translations + dec(x_tr[None], v_tr[None], s[:, None, None])
         part_b = PoseArrays(rot, root, trn, arr_b.scales)
-    out = _cat(sk, [arr_a, part_b])
+    out = _cat(sk, [arr_a, part_b, rest])
     return _motion(sk, out, ft, _name(ca, cb, ">"))
 
 

@@ -117,15 +117,15 @@ def main(argv=None) -> int:
             s_in = f"{foot_sliding(x.segment()):.1f} / {foot_sliding(y.segment()):.1f}"
             ref = max(_max_step(x.segment()), _max_step(y.segment()))
             pair = f"{WALKS[i][10:]} > {WALKS[j][10:]}"
-            for label, fn in (
-                ("connect", lambda: T.connect(x, y)),
-                ("connect foot", lambda: T.connect(x, y, align="segment:Foot_R")),
-                ("crossfade", lambda: T.crossfade(x, y)),
-                ("inert spring", lambda: T.inertialize(x, y)),
-                ("inert poly", lambda: T.inertialize(x, y, method="polynomial")),
-                ("inert dead", lambda: T.inertialize(x, y, method="dead_blending")),
+            for label, fn, kw in (
+                ("connect", T.connect, {}),
+                ("connect foot", T.connect, {"align": "segment:Foot_R"}),
+                ("crossfade", T.crossfade, {}),
+                ("inert spring", T.inertialize, {}),
+                ("inert poly", T.inertialize, {"method": "polynomial"}),
+                ("inert dead", T.inertialize, {"method": "dead_blending"}),
             ):
-                m = fn()
+                m = fn(x, y, **kw)
                 print(
                     f"{pair:44s} {s_in:>13s} {label:>14s} {foot_sliding(m):8.1f} "
                     f"{_max_step(m) / ref:6.2f}"

@@ -116,13 +116,32 @@ def test_clip_bad_intervals(walk, kw, field):
 
 
 def test_clip_from_gait_bandai(bandai):
-    m = bandai[0]
-    k = gait_key_times([m])[0]
-    c = T.Clip.from_gait(m)
-    assert (c.begin, c.blend_in, c.blend_out, c.end) == (k[0], k[1], k[2], k[4])
-    np.testing.assert_array_equal(c.key_times, k[:5])
+    for m in bandai:
+        k = gait_key_times([m])[0]
+        c = T.Clip.from_gait(m)  # from a right heel strike
+        i = int(np.searchsorted(k, c.begin - 1e-9))
+        assert i in (0, 1) and c.begin == k[i]
+        assert (c.blend_in, c.blend_out, c.end) == (k[i + 1], k[i + 2], k[i + 4])
+        np.testing.assert_array_equal(c.key_times, k[i : i + 5])
+        # independent check of the side: at a heel strike the striking foot is the front one
+        fr = round(c.begin / m.frame_time)
+        p = m.joint_positions()[fr]
+        h = _body_heading(m, fr)
+        fwd = np.array([np.sin(h), 0.0, np.cos(h)])
+        sk = m.skeleton
+        ahead = (p[sk.index("Foot_R")] - p[sk.index("Foot_L")]) @ fwd
+        assert ahead > 0.1 * sk.height()
+        left = T.Clip.from_gait(m, side="left")
+        assert left.begin in k and left.begin != c.begin
+        fl = round(left.begin / m.frame_time)
+        pl = m.joint_positions()[fl]
+        hl = _body_heading(m, fl)
+        fwd_l = np.array([np.sin(hl), 0.0, np.cos(hl)])
+        assert (pl[sk.index("Foot_L")] - pl[sk.index("Foot_R")]) @ fwd_l > 0.1 * sk.height()
     with pytest.raises(MotionError, match="heel"):
         T.Clip.from_gait(builtin_motion("walk"))  # 2.2 s: four strikes only
+    with pytest.raises(MotionError, match="side"):
+        T.Clip.from_gait(bandai[0], side="middle")
 
 
 def test_clip_save_load(tmp_path, walk):

@@ -346,9 +346,10 @@ class Clip:
     # ------------------------------------------------------------ construction
 
     @classmethod
-    def from_gait(cls, motion: Motion) -> Clip:
+    def from_gait(cls, motion: Motion, *, side: Literal["right", "left"] | None = "right") -> Clip:
         """The course's walk clip from the heel strikes of
-        :func:`animkit.blending.gait_key_times` (alternating feet ``s0, s1, s2, s3, s4``).
+        :func:`animkit.blending.gait_key_times` (alternating feet ``s0, s1, s2, s3, s4``,
+        starting with a strike of ``side``'s foot; ``None``: whichever strikes first).
 
         The course's keys are (right off, right down, left off, left down, right off) with
         begin = k0, blend-in end = k1, blend-out start = k3, end = k4: begin and end on the
@@ -359,18 +360,27 @@ class Clip:
         The same rule on strikes is therefore begin = s0, blend_in = s1 (half a cycle),
         blend_out = s2 (one cycle after begin: the same foot striking), end = s4 (two
         cycles: the same foot again). ``key_times`` holds ``s0 .. s4``. On the Bandai walks
-        this gives 9% less foot sliding in ``crossfade(clip, clip)`` than strikes 0, 1, 3, 4.
+        this gives 9% less foot sliding in ``crossfade(clip, clip)`` than strikes 0, 1, 3, 4,
+        and clips of different walks that all start on the same foot join in phase.
 
         Raises:
-            MotionError: fewer than five alternating heel strikes (two gait cycles).
+            MotionError: fewer than five alternating heel strikes (two gait cycles) from the
+                first strike of ``side``.
         """
-        from .blending import gait_key_times
+        from .blending import _heel_strikes, gait_key_times
 
+        if side not in ("right", "left", None):
+            raise MotionError(f"Clip.from_gait: side must be 'right', 'left' or None, got {side!r}")
         k = gait_key_times([motion])[0]
+        if side is not None and k.size:
+            sides = {round(t / motion.frame_time): sd for t, sd in _heel_strikes(motion)}
+            if sides.get(round(k[0] / motion.frame_time)) != side[0]:
+                k = k[1:]
         if k.size < 5:
             raise MotionError(
                 f"Clip.from_gait: {motion.name or 'the motion'} has {k.size} alternating heel "
-                "strikes; a walk clip needs five (two gait cycles): give the times to Clip()"
+                f"strikes from a {side or 'first'} one; a walk clip needs five (two gait "
+                "cycles): give the times to Clip()"
             )
         return cls(motion, begin=k[0], blend_in=k[1], blend_out=k[2], end=k[4], key_times=k[:5])
 

@@ -466,6 +466,19 @@ def test_spring_and_polynomial_formulas():
     assert (f(eps) - f(0.0)) / eps == pytest.approx(v0, rel=1e-4)
     assert abs(f(d - 1e-9)) < 1e-9 and f(d + 0.1) == 0.0
     assert abs((f(d - 1e-9) - f(d - 1e-4 - 1e-9)) / 1e-4) < 1e-3
+    # the quintic through Bollo's six conditions, solved here as a linear system
+    a0 = (-8 * v0 * d - 20 * x0) / d**2
+    rows = [
+        [1, 0, 0, 0, 0, 0],
+        [0, 1, 0, 0, 0, 0],
+        [0, 0, 2, 0, 0, 0],
+        [d**k for k in range(6)],
+        [k * d ** (k - 1) if k else 0 for k in range(6)],
+        [k * (k - 1) * d ** (k - 2) if k > 1 else 0 for k in range(6)],
+    ]
+    c = np.linalg.solve(np.array(rows, dtype=float), [x0, v0, a0, 0, 0, 0])
+    tt = np.linspace(0, d, 9)
+    np.testing.assert_allclose(f(tt[:-1]), np.polyval(c[::-1], tt[:-1]), atol=1e-12)
 
 
 @pytest.mark.parametrize("method", ["polynomial", "dead_blending"])

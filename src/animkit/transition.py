@@ -32,7 +32,10 @@ Alignment (``align``):
   does not slide at the junction.
 * ``"none"``: b as it is.
 
-Times are seconds, positions in the motion's units, quaternions (w, x, y, z).
+Two motions go together when their skeletons have the same joint names and parents (else
+:class:`~animkit.errors.MotionError`); offsets may differ (another performer of the same
+rig), and the result is on a's skeleton. Times are seconds, positions in the motion's units,
+quaternions (w, x, y, z).
 """
 
 from __future__ import annotations
@@ -72,7 +75,10 @@ __all__ = [
     "find_transition",
     "inertialize",
     "load_clip",
+    "polynomial_decay",
     "smoothstep",
+    "spring_decay",
+    "spring_settle_time",
 ]
 
 _UP = 1
@@ -300,8 +306,9 @@ class Clip:
         m = kw.pop("motion")
         return Clip(m, **kw)
 
-    def sample_arrays(self, times: ArrayLike, frame_time: float | None = None) -> PoseArrays:
-        """Poses at ``times`` seconds *of the motion* (clamped to the used range)."""
+    def sample_arrays(self, times: ArrayLike) -> PoseArrays:
+        """Poses at ``times`` ``(T,)`` seconds *of the motion* (clamped to the used range):
+        the motion's own frames where a time is on its frame grid, else slerped."""
         m = self._motion
         t = np.clip(np.asarray(times, dtype=np.float64).reshape(-1), self._begin, self._end)
         # times on the frame grid give the motion's own frames, bit for bit (and no slerp)

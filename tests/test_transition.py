@@ -18,10 +18,12 @@ from scipy.spatial.transform import Rotation, Slerp
 from animkit import transition as T
 from animkit.blending import gait_key_times
 from animkit.body import body_root
+from animkit.contacts import foot_sliding
 from animkit.data import builtin_motion
 from animkit.errors import MotionError, ParseError
 from animkit.io import load_motion, save
 from animkit.kinematics import forward_kinematics
+from animkit.motion import Motion
 from animkit.trajectory import forward_axis
 
 BANDAI = "bvh/bandai_namco/locomotion/"
@@ -601,6 +603,19 @@ def test_sequencer_bandai_walk_carries_on(bandai):
     assert step <= 2.0 * ref
     g = pos[:, 1, [0, 2]]
     assert np.linalg.norm(g[-1] - g[0]) > 300.0  # about 8 s of walking, in cm
+
+
+@pytest.mark.parametrize("mode", ["transition", "connection", "inertialization"])
+def test_sequencer_builtin_walk_repeats_seamlessly(walk, mode):
+    """The looping built-in walk, repeated by the stream: no jump, no added foot sliding."""
+    c = T.Clip.from_gait(T.connect(walk, walk))
+    s = T.Sequencer([c], mode=mode)
+    ft = walk.frame_time
+    poses = [s.step(0.0 if k == 0 else ft) for k in range(int(6.0 / ft))]
+    m = Motion(walk.skeleton, [p.rotations for p in poses], [p.root_position for p in poses], ft)
+    assert _max_step(m).max() <= 1.05 * _max_step(walk).max()
+    assert foot_sliding(m) <= 1.05 * foot_sliding(walk)
+    assert s.current_index == 0 and s.previous is c
 
 
 def test_sequencer_bad_input(walk, run, bandai):

@@ -370,6 +370,9 @@ class Clip:
         this gives 9% less foot sliding in ``crossfade(clip, clip)`` than strikes 0, 1, 3, 4,
         and clips of different walks that all start on the same foot join in phase.
 
+        A looping walk shorter than that (the built-in walk: two cycles, four strikes) gives
+        its clip as ``Clip.from_gait(connect(walk, walk))``.
+
         Raises:
             MotionError: fewer than five alternating heel strikes (two gait cycles) from the
                 first strike of ``side``.
@@ -387,7 +390,8 @@ class Clip:
             raise MotionError(
                 f"Clip.from_gait: {motion.name or 'the motion'} has {k.size} alternating heel "
                 f"strikes from a {side or 'first'} one; a walk clip needs five (two gait "
-                "cycles): give the times to Clip()"
+                "cycles): give the times to Clip(), or for a looping walk take "
+                "Clip.from_gait(connect(walk, walk))"
             )
         return cls(motion, begin=k[0], blend_in=k[1], blend_out=k[2], end=k[4], key_times=k[:5])
 

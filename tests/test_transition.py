@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -616,6 +617,17 @@ def test_sequencer_builtin_walk_repeats_seamlessly(walk, mode):
     assert _max_step(m).max() <= 1.05 * _max_step(walk).max()
     assert foot_sliding(m) <= 1.05 * foot_sliding(walk)
     assert s.current_index == 0 and s.previous is c
+
+
+def test_pickles_for_worker_processes(walk, run):
+    c = T.Clip(walk, blend_in=0.5, blend_out=1.5, key_times=[1.0])
+    c2 = pickle.loads(pickle.dumps(c))
+    assert (c2.begin, c2.end, c2.blend_in, c2.blend_out) == (c.begin, c.end, 0.5, 1.5)
+    np.testing.assert_array_equal(T.crossfade(c2, run).rotations, T.crossfade(c, run).rotations)
+    s = T.Sequencer(_clips(walk, run))
+    s.step(0.5)
+    s2 = pickle.loads(pickle.dumps(s))
+    np.testing.assert_array_equal(s2.step(1.0).rotations, s.step(1.0).rotations)
 
 
 def test_sequencer_bad_input(walk, run, bandai):

@@ -528,7 +528,7 @@ def _forward(motion: Motion) -> NDArray[np.float64]:
 class _Body:
     """What placement needs to know about one motion: the body joint and its forward axis."""
 
-    __slots__ = ("body", "chain", "fwd", "sk")
+    __slots__ = ("body", "fwd", "sk")
 
     def __init__(self, motion: Motion, skeleton: Skeleton | None = None) -> None:
         self.sk = motion.skeleton if skeleton is None else skeleton

@@ -858,7 +858,10 @@ def find_transition(
         )
     fa = _pose_features(ma, _Body(ma), vs)
     fb = _pose_features(mb, _Body(mb), vs)
-    d = (fa * fa).sum(1)[:, None] + (fb * fb).sum(1)[None, :] - 2.0 * (fa @ fb.T)
+    d = fa @ fb.T  # |x - y|^2 = |x|^2 + |y|^2 - 2 x.y, in place
+    d *= -2.0
+    d += np.einsum("ij,ij->i", fa, fa)[:, None]
+    d += np.einsum("ij,ij->i", fb, fb)[None, :]
     np.maximum(d, 0.0, out=d)
     na, nb = len(fa) - w + 1, len(fb) - w + 1
     cost = np.array(d[:na, :nb])

@@ -231,6 +231,9 @@ def test_connect_bandai_moves_body_not_ground_joint(bandai):
     exp = _yaw_place(sb.joint_positions(), theta, _body_ground(sb, 0), _body_ground(sa, -1))
     np.testing.assert_allclose(pos[na - 1 :, 1:], exp[:, 1:], atol=1e-6)
     assert _body_ground(m, na - 1) == pytest.approx(_body_ground(sa, -1), abs=1e-6)
+    # the ground joint and every joint below the body keep b's own rotations
+    keep = [j for j in range(len(sa.skeleton)) if j != 1]
+    np.testing.assert_array_equal(m.rotations[na - 1 :, keep], sb.rotations[:, keep])
 
 
 @pytest.mark.parametrize("align", ["facing", "root", "segment:Foot_R"])
@@ -305,6 +308,8 @@ def test_crossfade_windows_and_slerp(walk, run):
     pos_b = run.joint_positions()[2:31]
     exp_b = _yaw_place(pos_b, theta, _body_ground(run, 2), _body_ground(walk, 48))
     np.testing.assert_allclose(m.joint_positions()[lead + span :], exp_b[span:], atol=1e-9)
+    # only the body's frame moved: every other joint's rotation is b's own, bit for bit
+    np.testing.assert_array_equal(m.rotations[lead + span :, 1:], run.rotations[2 + span : 31, 1:])
     # inside: per-joint slerp (scipy) with weight 3s^2 - 2s^3
     k = 3
     s = k / span
@@ -322,6 +327,13 @@ def test_crossfade_windows_and_slerp(walk, run):
         exp = Slerp([0, 1], rots)([w]).as_quat()[0]
         got = _xyzw(m.rotations[lead + k, j])
         assert min(np.abs(exp - got).max(), np.abs(exp + got).max()) < 1e-9
+
+
+def test_crossfade_without_overlap_is_a_connection(walk, run):
+    m = T.crossfade(T.Clip(walk, blend_out=1.0), T.Clip(run, blend_in=0.0))
+    ref = T.connect(T.Clip(walk, end=1.0), run)
+    np.testing.assert_array_equal(m.rotations, ref.rotations)
+    np.testing.assert_array_equal(m.root_positions, ref.root_positions)
 
 
 def test_crossfade_motions_default_duration(walk, run):

@@ -757,10 +757,14 @@ def crossfade(
     lead = round((ca.blend_out - ca.begin) / ft) * ft  # the switch on a's frame grid
     n = _grid_count(lead + cb.duration, ft)
     t = np.arange(n) * ft
-    k0 = int(np.searchsorted(t, lead - _EPS_T))  # first overlap frame
-    k1 = int(np.searchsorted(t, lead + span + _EPS_T))  # first frame after the overlap
+    # blended frames: strictly inside the overlap (its end frames are a's and b's own)
+    if span > 0:
+        k0 = int(np.searchsorted(t, lead + _EPS_T))
+        k1 = max(int(np.searchsorted(t, lead + span - _EPS_T)), k0)
+    else:  # no overlap: b from a's blend-out start on, as a connection
+        k0 = k1 = int(np.searchsorted(t, lead - _EPS_T))
     arr_a = ca.sample_arrays(ca.begin + t[:k1])
-    arr_b = cb.sample_arrays(cb.begin + (t[k0:] - lead))
+    arr_b = cb.sample_arrays(cb.begin + np.maximum(t[k0:] - lead, 0.0))
     info = _Body(cb.motion, sk)
     src = cb.sample_arrays([cb.begin])
     dst = ca.sample_arrays([ca.begin + lead])
@@ -770,7 +774,7 @@ def crossfade(
         m = k1 - k0
         ov_a = _motion(sk, _slice(arr_a, slice(k0, k1)), ft, "")
         ov_b = _motion(sk, _slice(arr_b, slice(0, m)), ft, "")
-        w = smoothstep((t[k0:k1] - lead) / span) if span > 0 else np.ones(m)
+        w = smoothstep((t[k0:k1] - lead) / span)
         mix = interpolate(ov_a, ov_b, w)
         mid = PoseArrays(mix.rotations, mix.root_positions, mix.translations, mix.scales)
         out = _cat(sk, [_slice(arr_a, slice(0, k0)), mid, _slice(arr_b, slice(m, None))])

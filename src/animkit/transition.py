@@ -557,6 +557,27 @@ def _world_body(sk: Skeleton, arr: PoseArrays, body: int):
     return wq, wp, pq, pp, fr
 
 
+def _chain_frames(sk: Skeleton, arr: PoseArrays, body: int):
+    """:func:`_world_body`'s frames (no scales) from the joints above the body only: their
+    local rotations and translations composed down the chain (a few joints, not full FK)."""
+    chain = []
+    j = body
+    while j >= 0:
+        chain.append(j)
+        j = int(sk.parents[j])
+    chain.reverse()
+    rot, tr = arr.rotations, arr.translations
+    q = rot[:, chain[0]]
+    p = np.asarray(arr.root_positions, dtype=np.float64)
+    pq, pp = q, p
+    for j in chain[1:]:
+        t = sk.offsets[j] if tr is None else tr[:, j]
+        pq, pp = q, p
+        p = p + quat_apply(q, t)
+        q = quat_mul(q, rot[:, j])
+    return q, p, pq, pp
+
+
 def _place(sk: Skeleton, arr: PoseArrays, body: int, q: NDArray, d: NDArray) -> PoseArrays:
     """Apply ``x -> q x + d`` to the body's world frame in every frame of ``arr``."""
     q = np.asarray(q, dtype=np.float64)
@@ -566,7 +587,10 @@ def _place(sk: Skeleton, arr: PoseArrays, body: int, q: NDArray, d: NDArray) -> 
         rot[:, 0] = quat_mul(q, rot[:, 0])
         root = quat_apply(q, arr.root_positions) + d
         return PoseArrays(rot, root, arr.translations, arr.scales)
-    wq, wp, pq, pp, _ = _world_body(sk, arr, body)
+    if arr.scales is None:
+        wq, wp, pq, pp = _chain_frames(sk, arr, body)
+    else:
+        wq, wp, pq, pp, _ = _world_body(sk, arr, body)
     pinv = quat_conjugate(pq)
     rot[:, body] = quat_mul(pinv, quat_mul(q, wq))
     n = len(rot)

@@ -414,6 +414,17 @@ def test_find_transition_shifted(bandai, walk):
     assert c2 < 1e-10
 
 
+def test_find_transition_clip_range_and_frame_rates(bandai):
+    m = bandai[0]
+    ft = m.frame_time
+    c = T.Clip(m, begin=100 * ft, end=200 * ft)
+    i, j, cost = T.find_transition(c, m[40:])
+    assert 100 <= i <= 200 - 6 and i - j == 40 and cost < 1e-6  # indices of m's frames
+    b60 = m[40:].sample(np.arange(2 * (len(m) - 41) + 1) * ft / 2)  # the same at 60 fps
+    i, j, _ = T.find_transition(m, b60)
+    assert abs((i - 40) - j / 2) <= 1  # j counts b's own (60 fps) frames
+
+
 def test_find_transition_bad_input(walk, bandai):
     with pytest.raises(MotionError, match="different skeletons"):
         T.find_transition(walk, bandai[0])

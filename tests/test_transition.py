@@ -642,6 +642,16 @@ def test_sequencer_builtin_walk_repeats_seamlessly(walk, mode):
     assert s.current_index == 0 and s.previous is c
 
 
+def test_different_skeletons_builtin(walk, run):
+    """Without shared data: a renamed joint is another skeleton for every operation."""
+    other = run.replace(skeleton=run.skeleton.renamed({"left_foot": "LeftFoot"}))
+    for fn in (T.connect, T.crossfade, T.inertialize, T.find_transition):
+        with pytest.raises(MotionError, match="different skeletons"):
+            fn(walk, other)
+    with pytest.raises(MotionError, match="different skeletons"):
+        T.Sequencer([walk, other])
+
+
 def test_pickles_for_worker_processes(walk, run):
     c = T.Clip(walk, blend_in=0.5, blend_out=1.5, key_times=[1.0])
     c2 = pickle.loads(pickle.dumps(c))

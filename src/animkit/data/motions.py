@@ -12,7 +12,8 @@ rotation. See :mod:`animkit.data.humanoid` for which sign flexes which joint.
 
 Motions: ``walk`` (a 1.1 s gait cycle, 8 keys per cycle, two cycles), ``run`` (0.72 s cycle),
 ``idle`` (4 s of breathing and weight shift), ``wave`` (3 s, right-arm keys on their own, denser
-key times), ``jump`` (a two-footed jump in place).
+key times), ``jump`` (a two-footed jump in place), ``punch`` (1.5 s: a right cross from a boxing
+guard, the fist furthest forward at 0.80 s, the course's motion-warping example).
 """
 
 from __future__ import annotations
@@ -298,12 +299,66 @@ def _jump(skeleton: Skeleton) -> KeyframeMotion:
     return _keys(skeleton, times, poses, "jump")
 
 
+# ------------------------------------------------------------------------------ punch
+
+
+def _guard(twist: float = 0.0, lean: float = 0.0) -> dict:
+    """Boxing guard, left foot forward; ``twist`` (degrees) turns the trunk to the left (the
+    right shoulder forward), ``lean`` bends it forward."""
+    return {
+        "root": (0.0, 0.91, 0.0),
+        "pelvis": (2.0, 0.3 * twist, 0.0),
+        "spine": (3.0 + 0.4 * lean, 0.3 * twist, 0.0),
+        "chest": (2.0 + 0.6 * lean, 0.4 * twist, 0.0),
+        "neck": (-3.0 - 0.5 * lean, -0.5 * twist, 0.0),
+        "head": (-2.0 - 0.5 * lean, -0.5 * twist, 0.0),
+        "left_clavicle": (0.0, 0.0, 0.0),
+        "left_upper_arm": (-42.0, -16.0, -79.0),
+        "left_forearm": 110.0,
+        "left_hand": (0.0, 0.0, -10.0),
+        "right_clavicle": (0.0, 0.0, 0.0),
+        "right_upper_arm": (-35.0, 14.0, 78.0),
+        "right_forearm": 120.0,
+        "right_hand": (0.0, 0.0, 10.0),
+        # the thighs turn back against the pelvis so the feet stay where they are
+        "left_thigh": ("YXZ", -0.3 * twist, -18.0, 3.0),
+        "left_shin": 12.0,
+        "left_foot": (6.0, 0.0, -3.0),
+        "right_thigh": ("YXZ", -0.3 * twist, 8.0, -4.0),
+        "right_shin": 10.0,
+        "right_foot": (-18.0, 0.0, 4.0),
+    }
+
+
+def _punch(skeleton: Skeleton) -> KeyframeMotion:
+    """A right cross: guard, wind-up, strike (fist furthest forward at 0.80 s), recoil, guard."""
+
+    def arm(pose: dict, upper: tuple, elbow: float) -> dict:
+        pose["right_upper_arm"] = upper
+        pose["right_forearm"] = elbow
+        return pose
+
+    guard = _guard()
+    windup = arm(_guard(twist=-12.0), (-17.0, 16.0, 73.0), 129.0)
+    drive = arm(_guard(twist=18.0, lean=6.0), (-54.0, 13.0, 62.0), 64.0)
+    strike = arm(_guard(twist=30.0, lean=10.0), (-10.0, 69.0, -7.0), 2.0)
+    strike["right_clavicle"] = (0.0, 8.0, 0.0)
+    strike["right_hand"] = (0.0, 0.0, 0.0)
+    strike["left_upper_arm"] = (-48.0, -18.0, -78.0)
+    hold = arm(dict(strike), (-12.0, 66.0, -3.0), 12.0)
+    recoil = arm(_guard(twist=12.0, lean=4.0), (-39.0, 2.0, 68.0), 114.0)
+    times = [0.0, 0.3, 0.55, 0.7, 0.8, 0.92, 1.15, 1.5]
+    poses = [guard, guard, windup, drive, strike, hold, recoil, guard]
+    return _keys(skeleton, times, poses, "punch")
+
+
 _BUILDERS: dict[str, Callable[[Skeleton], KeyframeMotion]] = {
     "walk": _walk,
     "run": _run,
     "idle": _idle,
     "wave": _wave,
     "jump": _jump,
+    "punch": _punch,
 }
 
 MOTION_NAMES: tuple[str, ...] = tuple(_BUILDERS)

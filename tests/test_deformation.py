@@ -71,3 +71,255 @@ def test_punch_fist_forward_at_0_80():
     # the left hand guards the face throughout
     lh = jp[:, sk.index("left_hand")]
     assert lh[:, 1].min() > 1.2 and lh[:, 2].min() > 0.2
+
+
+# ------------------------------------------------------------------ motion warping
+
+from scipy.spatial.transform import Rotation, Slerp  # noqa: E402
+
+import animkit  # noqa: E402
+from animkit.deformation import time_warp, warp, warp_ik, warp_weights  # noqa: E402
+from animkit.errors import MotionError  # noqa: E402
+from animkit.motion import Posture  # noqa: E402
+
+
+def _sci(q):
+    """animkit (w, x, y, z) -> scipy Rotation."""
+    q = np.asarray(q, dtype=float).reshape(-1, 4)
+    return Rotation.from_quat(q[:, [1, 2, 3, 0]])
+
+
+def _brute_weight(t, k, bi, bo):
+    """The documented weight, one time at a time."""
+    if t < k - bi or t > k + bo:
+        return 0.0
+    if t == k:
+        return 1.0
+    s = (t - (k - bi)) / bi if t < k else ((k + bo) - t) / bo
+    return 3 * s**2 - 2 * s**3
+
+
+def _random_posture(sk, rng, scale=0.6):
+    rv = rng.normal(size=(len(sk), 3)) * scale
+    return Posture(sk, Rotation.from_rotvec(rv).as_quat()[:, [3, 0, 1, 2]], rng.normal(size=3))
+
+
+@pytest.fixture(scope="module")
+def punch():
+    return builtin_motion("punch", 30)
+
+
+def test_warp_weights_match_brute_force_and_are_c1():
+    t = np.linspace(-0.5, 2.5, 3001)
+    w = warp_weights(t, 0.8, 0.7, 0.5)
+    assert np.allclose(w, [_brute_weight(x, 0.8, 0.7, 0.5) for x in t], atol=1e-15)
+    dw = np.diff(w) / np.diff(t)
+    # C1: the slope changes by at most 6 / blend^2 * dt = 0.024 between neighbouring samples
+    # (a kink, e.g. a linear ramp, would jump by its whole slope 1 / 0.5 = 2)
+    assert np.abs(np.diff(dw)).max() < 0.1
+    assert w.max() == 1.0 and w[t < 0.1].max() == 0.0 and w[t > 1.3].max() == 0.0
+
+
+def test_warp_matches_scipy_slerp_of_offsets(punch):
+    rng = np.random.default_rng(3)
+    sk = punch.skeleton
+    key_t, bi, bo = 0.8, 0.7, 0.5  # 0.8 s is frame 24
+    dest = _random_posture(sk, rng)
+    out = warp(punch, key_t, dest, blend_in=bi, blend_out=bo)
+    src = punch.rotations[24]
+    for f in range(punch.num_frames):
+        t = f / 30
+        w = _brute_weight(t, key_t, bi, bo)
+        if w == 0.0:
+            assert np.array_equal(out.rotations[f], punch.rotations[f])
+            assert np.array_equal(out.root_positions[f], punch.root_positions[f])
+            continue
+        r = _sci(punch.rotations[f])
+        off = _sci(dest.rotations) * _sci(src).inv()
+        # shortest arc of the offset, as the course's slerp on quaternions
+        target = off * r
+        expect = [Slerp([0, 1], Rotation.concatenate([r[j], target[j]]))(w) for j in range(len(sk))]
+        got = _sci(out.rotations[f])
+        for j in range(len(sk)):
+            ang = (got[j] * expect[j].inv()).magnitude()
+            assert ang < 1e-9, (f, j, ang)
+        root = punch.root_positions[f] + w * (dest.root_position - punch.root_positions[24])
+        assert np.allclose(out.root_positions[f], root, atol=1e-12)
+
+
+def test_warp_equals_key_posture_at_key_frame(punch):
+    rng = np.random.default_rng(5)
+    dest = _random_posture(punch.skeleton, rng, 0.3)
+    out = warp(punch, 0.8, dest, blend_in=0.7, blend_out=0.5)
+    assert (_sci(out.rotations[24]) * _sci(dest.rotations).inv()).magnitude().max() < 1e-9
+    assert np.allclose(out.root_positions[24], dest.root_position, atol=1e-12)
+    assert np.allclose(out.joint_positions()[24], dest.joint_positions(), atol=1e-9)
+    assert out.num_frames == punch.num_frames and out.frame_time == punch.frame_time
+
+
+def test_warp_key_between_frames_uses_sampled_posture(punch):
+    rng = np.random.default_rng(11)
+    dest = _random_posture(punch.skeleton, rng, 0.3)
+    k = 0.81  # between frames 24 (0.8) and 25 (0.8333)
+    out = warp(punch, k, dest, blend_in=0.3, blend_out=0.3)
+    a = (k - 24 / 30) * 30
+    src = [Slerp([0, 1], _sci(punch.rotations[[24, 25], j]))(a) for j in range(len(punch.skeleton))]
+    f = 27
+    w = _brute_weight(f / 30, k, 0.3, 0.3)
+    for j in range(len(punch.skeleton)):
+        r = _sci(punch.rotations[f, j])
+        target = _sci(dest.rotations[j]) * src[j].inv() * r
+        expect = Slerp([0, 1], Rotation.concatenate([r, target]))(w)
+        assert (_sci(out.rotations[f, j]) * expect.inv()).magnitude()[0] < 1e-9
+    src_root = punch.root_positions[24] + a * (punch.root_positions[25] - punch.root_positions[24])
+    assert np.allclose(
+        out.root_positions[f], punch.root_positions[f] + w * (dest.root_position - src_root)
+    )
+
+
+def test_warp_several_keys_applied_in_order(punch):
+    rng = np.random.default_rng(8)
+    sk = punch.skeleton
+    p1, p2 = _random_posture(sk, rng, 0.2), _random_posture(sk, rng, 0.2)
+    both = warp(punch, [0.5, 0.9], [p1, p2], blend_in=[0.3, 0.2], blend_out=0.4)
+    # brute force: one key after the other
+    once = warp(punch, 0.5, p1, blend_in=0.3, blend_out=0.4)
+    twice = warp(once, 0.9, p2, blend_in=0.2, blend_out=0.4)
+    assert np.allclose(both.rotations, twice.rotations, atol=1e-12)
+    assert np.allclose(both.root_positions, twice.root_positions, atol=1e-12)
+    # the last key holds exactly; apart windows hold both
+    assert np.allclose(both.joint_positions()[27], p2.joint_positions(), atol=1e-9)
+    apart = warp(punch, [0.3, 1.2], [p1, p2], blend_in=0.2, blend_out=0.2)
+    assert np.allclose(apart.joint_positions()[9], p1.joint_positions(), atol=1e-9)
+    assert np.allclose(apart.joint_positions()[36], p2.joint_positions(), atol=1e-9)
+
+
+def test_warp_ik_course_punch(punch):
+    sk = punch.skeleton
+    h = sk.index("right_hand")
+    hand = punch.joint_positions()[24, h]
+    out = warp_ik(punch, 0.8, {"right_hand": hand - [0.0, 0.2, 0.0]}, blend_in=0.7, blend_out=0.5)
+    jp, j0 = out.joint_positions(), punch.joint_positions()
+    assert np.allclose(jp[24, h], hand - [0, 0.2, 0], atol=1e-3)
+    outside = (punch.times < 0.1 - 1e-9) | (punch.times > 1.3 + 1e-9)
+    assert np.array_equal(out.rotations[outside], punch.rotations[outside])
+    # the deformation grows towards the key and back: no pop
+    dev = np.linalg.norm(jp[:, h] - j0[:, h], axis=-1)
+    assert dev.argmax() == 24
+    step = np.linalg.norm(np.diff(jp, axis=0), axis=-1).max()
+    step0 = np.linalg.norm(np.diff(j0, axis=0), axis=-1).max()
+    assert step < step0 + 0.02
+    # the legs (outside the IK chain) are untouched
+    for name in ("left_foot", "right_foot", "pelvis"):
+        assert np.allclose(jp[:, sk.index(name)], j0[:, sk.index(name)], atol=1e-12)
+
+
+def test_warp_motion_with_translations(shared_data):
+    m = animkit.load(shared_data / "bvh/bandai_namco/dataset-1_walk_normal_002.bvh")
+    assert m.translations is not None
+    key = m.posture(20)  # warp frame 10 into the posture of frame 20
+    t = 10 * m.frame_time
+    out = warp(m, t, key, blend_in=0.2, blend_out=0.2)
+    assert np.allclose(out.joint_positions()[10], key.joint_positions(), atol=1e-6)
+    far = np.abs(m.times - t) > 0.2 + 1e-9
+    assert np.array_equal(out.translations[far], m.translations[far])
+
+
+def test_warp_saves_and_reloads_as_bvh(punch, tmp_path):
+    hand = punch.joint_positions()[24, punch.skeleton.index("right_hand")]
+    out = warp_ik(punch, 0.8, {"right_hand": hand - [0, 0.2, 0]}, blend_in=0.7, blend_out=0.5)
+    path = tmp_path / "punch_warped.bvh"
+    animkit.save(out, path)
+    back = animkit.load(path)
+    assert back.num_frames == out.num_frames
+    assert back.frame_time == pytest.approx(out.frame_time, rel=1e-6)
+    assert np.allclose(back.joint_positions(), out.joint_positions(), atol=1e-6)
+
+
+def test_warp_bad_input(punch):
+    key = punch.posture(24)
+    kw = dict(blend_in=0.2, blend_out=0.2)
+    with pytest.raises(MotionError, match="key_time"):
+        warp(punch, float("nan"), key, **kw)
+    with pytest.raises(MotionError, match="key_time"):
+        warp(punch, 2.0, key, **kw)
+    with pytest.raises(MotionError, match="blend_in"):
+        warp(punch, 0.8, key, blend_in=-0.1, blend_out=0.2)
+    with pytest.raises(MotionError, match="blend_out"):
+        warp(punch, 0.8, key, blend_in=0.1, blend_out=float("inf"))
+    with pytest.raises(MotionError, match="window"):
+        warp(punch, 0.8, key, blend_in=0.9, blend_out=0.2)
+    with pytest.raises(MotionError, match="window"):
+        warp(punch, 0.8, key, blend_in=0.2, blend_out=1.0)
+    rot = np.array(key.rotations)
+    rot[3] = np.nan
+    with pytest.raises(MotionError):
+        warp(punch, 0.8, Posture(key.skeleton, rot, key.root_position), **kw)
+    from animkit.data import humanoid_skeleton
+    from animkit.skeleton import Skeleton
+
+    sk = humanoid_skeleton()
+    small = Skeleton(sk.names[:3], sk.parents[:3], sk.offsets[:3], name="small")
+    with pytest.raises(MotionError, match="another skeleton"):
+        warp(punch, 0.8, Posture.rest(small), **kw)
+    with pytest.raises(MotionError, match="key_posture"):
+        warp(punch, 0.8, "pose", **kw)
+    with pytest.raises(MotionError, match="key times"):
+        warp(punch, [0.5], [key, key], **kw)
+    with pytest.raises(MotionError, match="blend_in"):
+        warp(punch, [0.5, 0.9], [key, key], blend_in=[0.1, 0.1, 0.1], blend_out=0.1)
+    with pytest.raises(MotionError, match="Motion"):
+        warp(load_default().motions["punch"], 0.8, key, **kw)
+
+
+# ------------------------------------------------------------------ time warping
+
+
+def test_time_warp_source_times_match_scipy_slerp(punch):
+    rng = np.random.default_rng(2)
+    src = np.sort(rng.uniform(0, punch.duration, 40))
+    out = time_warp(punch, src)
+    assert out.num_frames == 40 and out.frame_time == punch.frame_time
+    for j in (0, 5, 11, 17):
+        expect = Slerp(punch.times, _sci(punch.rotations[:, j]))(src)
+        assert (_sci(out.rotations[:, j]) * expect.inv()).magnitude().max() < 1e-9
+    for c in range(3):
+        assert np.allclose(
+            out.root_positions[:, c], np.interp(src, punch.times, punch.root_positions[:, c])
+        )
+
+
+def test_time_warp_callable_and_knots(punch):
+    slow = time_warp(punch, lambda t: t / 2, duration=2 * punch.duration)
+    assert slow.num_frames == 2 * punch.num_frames - 1
+    assert np.allclose(slow.rotations[::2], punch.rotations, atol=1e-12)
+    scalar_only = time_warp(punch, lambda t: float(min(t, 1.0)), duration=1.2)
+    assert np.allclose(scalar_only.rotations[:31], punch.rotations[:31], atol=1e-12)
+    assert np.allclose(scalar_only.rotations[31:], punch.rotations[30], atol=1e-12)
+    knots = [(0.0, 0.0), (1.0, 0.8), (1.5, 0.9), (2.5, 1.5)]
+    out = time_warp(punch, knots)
+    assert out.duration == pytest.approx(2.5)
+    # passes through the knots (output time -> source frame)
+    for to, ts in knots:
+        f = round(to * 30)
+        assert np.allclose(out.rotations[f], punch.posture_at(ts).rotations, atol=1e-9)
+    # monotone: the fist's forward travel happens in the same order, never backwards in time
+    hand = out.joint_positions()[:, punch.skeleton.index("right_hand"), 2]
+    assert out.times[np.argmax(hand)] == pytest.approx(1.0, abs=0.05)
+
+
+def test_time_warp_bad_input(punch):
+    with pytest.raises(MotionError, match="decrease"):
+        time_warp(punch, [0.0, 0.5, 0.4])
+    with pytest.raises(MotionError, match="leave the motion"):
+        time_warp(punch, [0.0, 0.5, 2.0])
+    with pytest.raises(MotionError, match="finite"):
+        time_warp(punch, [0.0, np.nan])
+    with pytest.raises(MotionError, match="decrease"):
+        time_warp(punch, lambda t: 1.0 - t, duration=1.0)
+    with pytest.raises(MotionError, match="output times must increase"):
+        time_warp(punch, [(0.0, 0.0), (1.0, 0.5), (0.5, 1.0)])
+    with pytest.raises(MotionError, match="source times must not decrease"):
+        time_warp(punch, [(0.0, 0.0), (1.0, 0.5), (2.0, 0.2)])
+    with pytest.raises(MotionError, match="shape"):
+        time_warp(punch, np.zeros((3, 3)))

@@ -200,6 +200,11 @@ def warp(
             raise MotionError("key_time: one key posture needs one key time (a number)")
         times = [key_time]
     else:
+        if isinstance(key_posture, (str, bytes)) or not isinstance(key_posture, Sequence):
+            raise MotionError(
+                "key_posture: expected an animkit.Posture or a sequence of them, got "
+                f"{type(key_posture).__name__}"
+            )
         postures = list(key_posture)
         if np.ndim(key_time) == 0:
             raise MotionError("key_time: several key postures need a sequence of key times")

@@ -22,6 +22,7 @@ arrays are processed over all frames at once.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -29,9 +30,19 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import MotionError
 from .motion import Motion, Posture
-from .rotations import quat_conjugate, quat_from_rotvec, quat_mul, quat_to_rotvec
+from .rotations import (
+    quat_apply,
+    quat_between,
+    quat_conjugate,
+    quat_from_rotvec,
+    quat_mul,
+    quat_to_rotvec,
+)
 
 __all__ = [
+    "FootSkateReport",
+    "cleanup_foot_skate",
+    "foot_skate_report",
     "smoothstep",
     "time_warp",
     "warp",
@@ -446,3 +457,436 @@ def _knot_times(knots: NDArray, dt: float) -> NDArray[np.float64]:
         raise MotionError("times (knots): source times must not decrease (a monotone time warp)")
     out_t = np.arange(int(np.floor(to[-1] / dt + 1e-9)) + 1) * dt
     return np.asarray(PchipInterpolator(to, ts, extrapolate=False)(np.clip(out_t, 0, to[-1])))
+
+
+# ------------------------------------------------------------------------------------------
+# foot-skate cleanup
+# ------------------------------------------------------------------------------------------
+
+_UP = 1  # Y-up, as the rest of the library
+
+#: weight of the foot's direction in a knee's pole, against the knee's own bend (whose length
+#: is up to half a leg): it decides for legs bent less than about 6 degrees
+POLE_BIAS = 0.05
+
+
+def _unit(v: NDArray) -> NDArray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(n > 1e-300, n, 1.0)
+
+
+def _contact_columns(m: Motion, contacts: Any, feet: Any) -> tuple[NDArray, NDArray]:
+    """(feet joint indices (n,), contacts (F, n) booleans)."""
+    from .contacts import find_feet, foot_contacts
+
+    sk = m.skeleton
+    if feet is None:
+        idx = np.asarray(find_feet(sk, m), dtype=np.int64)
+    else:
+        try:
+            idx = np.asarray([sk.index(f) for f in feet], dtype=np.int64)
+        except Exception as exc:
+            raise MotionError(f"feet: unknown joint ({exc})") from None
+    if idx.size == 0:
+        raise MotionError("feet: no foot joints given or found")
+    if contacts is None:
+        c = foot_contacts(m, idx)
+    else:
+        c = np.asarray(contacts)
+        if c.shape != (m.num_frames, idx.size):
+            raise MotionError(
+                f"contacts must have shape ({m.num_frames}, {idx.size}) (frames, feet: "
+                f"{', '.join(sk.names[i] for i in idx)}), got {c.shape}"
+            )
+        if c.dtype != bool:
+            if c.dtype.kind not in "biuf" or not np.all(np.isin(c, (0, 1))):
+                raise MotionError("contacts must be booleans (or 0/1) per frame and foot")
+            c = c.astype(bool)
+    return idx, c
+
+
+def _legs(m: Motion, idx: NDArray) -> list[tuple[int, list[int]]]:
+    """Per leg: (contact column of its ankle, contact columns of joints below the ankle). A
+    column is an ankle when no other column is its ancestor."""
+    par = m.skeleton.parents
+    col = {int(j): k for k, j in enumerate(idx)}
+
+    def ancestor_column(j: int) -> int | None:
+        p = int(par[j])
+        while p >= 0:
+            if p in col:
+                return col[p]
+            p = int(par[p])
+        return None
+
+    legs: dict[int, list[int]] = {}
+    for k, j in enumerate(idx):
+        a = ancestor_column(int(j))
+        if a is None:
+            legs.setdefault(k, [])
+        else:
+            while ancestor_column(int(idx[a])) is not None:
+                a = ancestor_column(int(idx[a]))
+            legs.setdefault(a, []).append(k)
+    for a in legs:
+        j = int(idx[a])
+        knee = int(par[j])
+        if knee <= 0 or int(par[knee]) < 0:
+            raise MotionError(
+                f"feet: {m.skeleton.names[j]} has no two-bone leg (hip, knee) above it"
+            )
+    return sorted(legs.items())
+
+
+def _runs(c: NDArray) -> list[tuple[int, int]]:
+    """``[start, stop)`` frame ranges where ``c`` (F,) is True."""
+    d = np.diff(np.concatenate([[0], c.astype(np.int8), [0]]))
+    return list(zip(np.nonzero(d == 1)[0], np.nonzero(d == -1)[0], strict=True))
+
+
+def _pins(p: NDArray, c: NDArray) -> NDArray[np.float64]:
+    """``(F, 3)`` pinned position per frame of one joint (NaN where free): per contact interval
+    the median horizontal position, at the joint's ground height (the median height over all
+    its contact frames)."""
+    out = np.full(p.shape, np.nan)
+    if not c.any():
+        return out
+    ground = float(np.median(p[c, _UP]))
+    for a, b in _runs(c):
+        pin = np.median(p[a:b], axis=0)
+        pin[_UP] = ground
+        out[a:b] = pin
+    return out
+
+
+def _spread(delta: NDArray, active: NDArray, frame_time: float, blend: float):
+    """Blend a per-frame correction in and out of its constrained frames.
+
+    ``delta`` (F, 3) is valid where ``active`` (F,); returns ``(delta (F, 3), weight (F,))``:
+    outside the constrained frames the correction of the nearest one is held (between two
+    constrained spans closer than two blend times it goes smoothly from one to the other) and
+    the weight falls from 1 to 0 by a smoothstep over ``blend`` seconds."""
+    f = active.shape[0]
+    ar = np.arange(f)
+    if not active.any():
+        return np.zeros((f, 3)), np.zeros(f)
+    prev = np.maximum.accumulate(np.where(active, ar, -1))
+    nxt = np.minimum.accumulate(np.where(active, ar, f)[::-1])[::-1]
+    has_p, has_n = prev >= 0, nxt < f
+    dp = np.where(has_p, (ar - prev) * frame_time, np.inf)
+    dn = np.where(has_n, (nxt - ar) * frame_time, np.inf)
+    if blend > 0:
+        w = np.maximum(smoothstep(1.0 - dp / blend), smoothstep(1.0 - dn / blend))
+    else:
+        w = np.zeros(f)
+    w[active] = 1.0
+    vp = delta[np.clip(prev, 0, f - 1)]
+    vn = delta[np.clip(nxt, 0, f - 1)]
+    both = has_p & has_n
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(both, dp / np.where(both, dp + dn, 1.0), np.where(has_p, 0.0, 1.0))
+    s = smoothstep(s)[:, None]
+    out = np.where(has_p[:, None], vp, 0.0) * (1 - s) + np.where(has_n[:, None], vn, 0.0) * s
+    out[active] = delta[active]
+    return out, w
+
+
+def _project_hips(d, hips, lmax, targets, active, iterations: int) -> NDArray[np.float64]:
+    """Alternating projections of the root shift ``d`` (F, 3) onto the balls of radius
+    ``lmax`` around each active target (the hip must lie within reach of its foot)."""
+    d = np.array(d)
+    for _ in range(max(int(iterations), 1)):
+        moved = False
+        for h, lm, t, a in zip(hips, lmax, targets, active, strict=True):
+            v = h + d - t
+            n = np.linalg.norm(v, axis=-1)
+            over = a & (n > lm * (1 + 1e-12))
+            if over.any():
+                moved = True
+                d[over] -= ((n[over] - lm[over]) / n[over])[:, None] * v[over]
+        if not moved:
+            break
+    return d
+
+
+def cleanup_foot_skate(
+    motion: Motion,
+    contacts: ArrayLike | None = None,
+    *,
+    blend: float = 0.1,
+    feet: Sequence[str | int] | None = None,
+    reach: float = 0.98,
+    iterations: int = 20,
+) -> Motion:
+    """Remove foot skating (Kovar, Schreiner and Gleicher 2002).
+
+    Args:
+        motion: the motion (Y-up).
+        contacts: ``(F, n)`` booleans, which feet are planted per frame, one column per joint of
+            ``feet`` (default :func:`animkit.contacts.foot_contacts`).
+        blend: seconds over which the corrections blend in before and out after each contact.
+        feet: the joints of the contact columns (default :func:`animkit.contacts.find_feet`:
+            per side the ankle and the toe).
+        reach: fraction of a leg's length (hip -> knee -> ankle) the pinned ankle may be from
+            the hip before the pelvis is moved (below 1 keeps the knee off full extension).
+        iterations: projection sweeps of the pelvis adjustment.
+
+    Returns:
+        A new :class:`~animkit.Motion`. The steps:
+
+        1. per contact interval of each foot column one pinned position: the median of the
+           joint's horizontal positions over the interval, at the joint's ground height (the
+           median of its heights over all its contact frames);
+        2. per leg and frame an ankle target: the ankle's pin where the ankle is planted,
+           otherwise, where only a toe is, the ankle moved by the toe's correction (the foot's
+           world orientation is kept, so the toe lands on its pin);
+        3. the corrections blend in over ``blend`` seconds before a contact and out after it
+           (a smoothstep weight; the nearest contact's correction is held, and between two
+           contacts less than ``2 blend`` apart it goes smoothly from one to the other);
+        4. where a target is beyond ``reach`` of the leg's length from the hip, the body root
+           (:func:`animkit.body.body_root`) is shifted by the smallest amount that brings every
+           constrained hip within reach (alternating projections onto the reach spheres);
+        5. the legs are solved by analytic two-bone IK over all frames at once
+           (:func:`animkit.ik.solve_motion` with ``method="analytic"``), the foot keeping its
+           original world orientation. Frames with no correction (weight 0) keep their
+           rotations bit for bit; joints outside the legs move only with the root shift.
+
+    Raises:
+        MotionError: contacts of the wrong shape or type, unknown feet, a bad ``blend``.
+    """
+    from .body import body_root
+    from .ik import solve_motion
+    from .kinematics import world_rotations
+    from .trajectory import facing_directions
+
+    m = _check_motion(motion)
+    b = _number(blend, "blend")
+    if b < 0:
+        raise MotionError(f"blend must not be negative, got {b}")
+    r = _number(reach, "reach")
+    if not 0 < r <= 1:
+        raise MotionError(f"reach must be within (0, 1], got {r}")
+    idx, c = _contact_columns(m, contacts, feet)
+    legs = _legs(m, idx)
+    sk = m.skeleton
+    par = sk.parents
+    nf = m.num_frames
+    pos = m.joint_positions()
+    pins = np.stack([_pins(pos[:, j], c[:, k]) for k, j in enumerate(idx)], axis=1)
+    wq = world_rotations(sk, m.rotations)
+    facing = facing_directions(m)
+    poles: dict[str, NDArray] = {}
+    targets: dict[str, NDArray] = {}
+    orient: dict[str, NDArray] = {}
+    hips, lmax, tg, act, weights = [], [], [], [], []
+    for a, toes in legs:
+        ankle = int(idx[a])
+        on_a = c[:, a]
+        # the foot's turn that puts the toe on its pin while the ankle is on its own (frames
+        # where both are planted), held through the rest of the contact
+        turn = np.zeros((nf, 3))
+        both = np.zeros(nf, dtype=bool)
+        toe_col = toes[0] if toes else None
+        if toe_col is not None:
+            toe = int(idx[toe_col])
+            both = on_a & c[:, toe_col]
+            if both.any():
+                v0 = pos[both, toe] - pos[both, ankle]
+                v1 = pins[both, toe_col] - pins[both, a]
+                turn[both] = quat_to_rotvec(quat_between(v0, v1))
+                turn, _ = _spread(turn, both, m.frame_time, 0.0)
+        delta = np.where(on_a[:, None], pins[:, a] - pos[:, ankle], np.nan)
+        for k in toes:  # toe-only contact: the ankle follows the (turned) foot from the toe pin
+            j = int(idx[k])
+            free = np.isnan(delta).any(-1) & c[:, k]
+            if free.any():
+                foot = quat_apply(quat_from_rotvec(turn[free]), pos[free, j] - pos[free, ankle])
+                delta[free] = pins[free, k] - foot - pos[free, ankle]
+        on = ~np.isnan(delta).any(-1)
+        full, w = _spread(np.nan_to_num(delta), on, m.frame_time, b)
+        t = pos[:, ankle] + w[:, None] * full
+        knee = int(par[ankle])
+        hip = int(par[knee])
+        length = np.linalg.norm(pos[:, knee] - pos[:, hip], axis=-1) + np.linalg.norm(
+            pos[:, ankle] - pos[:, knee], axis=-1
+        )
+        # the knee's pole: in the plane the knee already bends in, and forward along the foot
+        # where the leg is nearly straight (that plane is then noise, and a knee bent in it
+        # would swing between frames)
+        line = _unit(pos[:, ankle] - pos[:, hip])
+        kv = pos[:, knee] - pos[:, hip]
+        bend = kv - np.sum(kv * line, -1)[:, None] * line
+        fwd = pos[:, int(idx[toe_col])] - pos[:, ankle] if toe_col is not None else facing
+        fwd = fwd - np.sum(fwd * line, -1)[:, None] * line
+        pole_dir = bend / length[:, None] + POLE_BIAS * _unit(fwd)
+        poles[sk.names[ankle]] = pos[:, knee] + length[:, None] * _unit(pole_dir)
+        hips.append(pos[:, hip])
+        lmax.append(r * length)
+        tg.append(t)
+        act.append(w > 0)
+        name = sk.names[ankle]
+        targets[name] = t  # the free-side part of the root shift is added below
+        weights.append(w)
+        q = quat_mul(quat_from_rotvec(w[:, None] * turn), wq[:, ankle])
+        orient[name] = np.where((w > 0)[:, None], q, np.nan)
+    if not targets or not any(a.any() for a in act):
+        return m.replace()
+    # 4. the root shift: smallest move of the hips that puts every target within reach, then
+    # smoothed over the blend time (it can rise and fall within a few frames where a contact
+    # starts or ends) and projected again, so that it stays enough
+    d = _project_hips(np.zeros((nf, 3)), hips, lmax, tg, act, iterations)
+    if b > 0 and np.any(d):
+        from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+        n = np.linalg.norm(d, axis=-1)
+        wide = maximum_filter1d(n, size=2 * round(b / m.frame_time) + 1, mode="nearest")
+        d = _unit(gaussian_filter1d(d, sigma=0.5 * b / m.frame_time, axis=0, mode="nearest"))
+        d = gaussian_filter1d(
+            d * wide[:, None], sigma=0.5 * b / m.frame_time, axis=0, mode="nearest"
+        )
+        d = _project_hips(d, hips, lmax, tg, act, iterations)
+    rot = m.rotations
+    root = m.root_positions
+    trans = m.translations
+    if np.any(d):
+        br = body_root(m)
+        if br == 0:
+            root = root + d
+        else:
+            wr = wq[:, par[br]]  # (F, 4) the world rotation of the body's parent
+            tr = np.array(m.local_translations())
+            tr[:, br] += quat_apply(quat_conjugate(wr), d)
+            tr[:, 0] = m.root_positions if trans is None else trans[:, 0]
+            trans = tr
+    shifted = Motion._from_owned(
+        sk,
+        np.array(rot),
+        np.array(root),
+        m.frame_time,
+        translations=None if trans is None else np.array(trans),
+        scales=m.scales,
+        name=m.name,
+    )
+    # a free foot moves with the root: the part (1 - w) of the shift goes into the target, so
+    # that the correction fades into the shifted original where the weight falls to 0
+    for (name, t), w in zip(list(targets.items()), weights, strict=True):
+        targets[name] = np.where((w > 0)[:, None], t + (1.0 - w)[:, None] * d, np.nan)
+    poles = {name: pl + d for name, pl in poles.items()}  # the knees move with the root
+    out = solve_motion(shifted, targets, orientations=orient, method="analytic", pole=poles)
+    return out.replace(name=m.name)
+
+
+@dataclass(frozen=True)
+class FootSkateReport:
+    """Before/after figures of a foot-skate cleanup (lengths in the motion's units).
+
+    Attributes:
+        sliding_before, sliding_after: :func:`animkit.contacts.foot_sliding` (units/s) of the
+            two motions with the same contacts.
+        max_deviation: largest distance of any joint from its original position.
+        max_root_shift: largest move of the body root (the pelvis adjustment).
+        max_other_deviation: largest move of a joint outside the legs beyond the root shift
+            (0 up to rounding: only the legs are re-posed).
+        max_jump_before, max_jump_after: largest frame-to-frame move of any joint.
+        max_accel_before, max_accel_after: largest second difference of any joint's position
+            per frame (a pop shows here first).
+        body_height: the body's height (for relative bounds).
+    """
+
+    sliding_before: float
+    sliding_after: float
+    max_deviation: float
+    max_root_shift: float
+    max_other_deviation: float
+    max_jump_before: float
+    max_jump_after: float
+    max_accel_before: float
+    max_accel_after: float
+    body_height: float
+
+    @property
+    def sliding_drop(self) -> float:
+        """The fraction of the sliding removed (1 = all of it)."""
+        if not self.sliding_before > 0:
+            return float("nan")
+        return 1.0 - self.sliding_after / self.sliding_before
+
+    def __str__(self) -> str:
+        h = self.body_height
+        rows = [
+            ("foot sliding (units/s)", self.sliding_before, self.sliding_after),
+            ("max frame-to-frame move", self.max_jump_before, self.max_jump_after),
+            ("max frame-to-frame accel.", self.max_accel_before, self.max_accel_after),
+        ]
+        lines = [f"{'':28s} {'before':>10s} {'after':>10s}"]
+        lines += [f"{name:28s} {a:10.4g} {b:10.4g}" for name, a, b in rows]
+        lines.append(f"sliding removed: {100 * self.sliding_drop:.1f}%")
+        lines.append(
+            f"max joint deviation {self.max_deviation:.4g} ({self.max_deviation / h:.3f} body "
+            f"heights), root shift {self.max_root_shift:.4g}, other joints "
+            f"{self.max_other_deviation:.2g}"
+        )
+        return "\n".join(lines)
+
+
+def foot_skate_report(
+    before: Motion,
+    after: Motion,
+    contacts: ArrayLike | None = None,
+    *,
+    feet: Sequence[str | int] | None = None,
+) -> FootSkateReport:
+    """Figures comparing a motion and its cleaned version (see :class:`FootSkateReport`).
+
+    ``contacts`` (default :func:`animkit.contacts.foot_contacts` of ``before``) are used for
+    both, so the sliding is measured over the same frames.
+
+    Raises:
+        MotionError: motions of different skeletons or lengths, contacts of the wrong shape.
+    """
+    from .body import body_root
+    from .contacts import body_height, foot_sliding
+
+    a = _check_motion(before, "before")
+    b = _check_motion(after, "after")
+    if not a.skeleton.same_topology(b.skeleton) or a.num_frames != b.num_frames:
+        raise MotionError(
+            f"before and after must be the same skeleton and length, got {a.num_frames} and "
+            f"{b.num_frames} frames"
+        )
+    idx, c = _contact_columns(a, contacts, feet)
+    p0, p1 = a.joint_positions(), b.joint_positions()
+    br = body_root(a)
+    shift = p1[:, br] - p0[:, br]
+    legs = _legs(a, idx)
+    par = a.skeleton.parents
+    leg = np.zeros(len(a.skeleton), dtype=bool)
+    for col, _ in legs:
+        hip = int(par[int(par[int(idx[col])])])
+        for j in range(len(a.skeleton)):  # strict descendants of the hip
+            k = int(par[j])
+            while k >= 0 and k != hip:
+                k = int(par[k])
+            leg[j] |= k == hip
+    above = np.zeros(len(a.skeleton), dtype=bool)  # static joints above the body (Bandai's
+    k = int(par[br])  # ground-level joint_Root) do not follow the shift
+    while k >= 0:
+        above[k] = True
+        k = int(par[k])
+    other = np.linalg.norm((p1 - p0)[:, ~leg & ~above] - shift[:, None], axis=-1)
+
+    def jump(p: NDArray, n: int) -> float:
+        return float(np.linalg.norm(np.diff(p, n, axis=0), axis=-1).max()) if len(p) > n else 0.0
+
+    return FootSkateReport(
+        sliding_before=foot_sliding(a, c, idx),
+        sliding_after=foot_sliding(b, c, idx),
+        max_deviation=float(np.linalg.norm(p1 - p0, axis=-1).max()),
+        max_root_shift=float(np.linalg.norm(shift, axis=-1).max()),
+        max_other_deviation=float(other.max()) if other.size else 0.0,
+        max_jump_before=jump(p0, 1),
+        max_jump_after=jump(p1, 1),
+        max_accel_before=jump(p0, 2),
+        max_accel_after=jump(p1, 2),
+        body_height=body_height(a),
+    )

@@ -323,3 +323,203 @@ def test_time_warp_bad_input(punch):
         time_warp(punch, [(0.0, 0.0), (1.0, 0.5), (2.0, 0.2)])
     with pytest.raises(MotionError, match="shape"):
         time_warp(punch, np.zeros((3, 3)))
+
+
+# ------------------------------------------------------------------ foot-skate cleanup
+
+import time  # noqa: E402
+
+from animkit.contacts import find_feet, foot_contacts, foot_sliding  # noqa: E402
+from animkit.deformation import cleanup_foot_skate, foot_skate_report  # noqa: E402
+
+#: (file under shared/data or "builtin:walk", first frame measured: CMU's frame 0 is an
+#: inserted T-pose)
+_SKATE_CASES = [
+    ("bvh/cmu_cgspeed_fairmotion/01_01.bvh", 1),
+    ("bvh/bandai_namco/locomotion/dataset-1_walk_active_002.bvh", 0),
+    ("bvh/bandai_namco/locomotion/dataset-2_walk-turn-left_normal_001.bvh", 0),
+    ("bvh/pymo/AV_8Walk_Meredith_HVHA_Rep1.bvh", 0),
+    ("builtin:walk", 0),
+]
+
+
+def _brute_sliding(m, c, feet):
+    """Mean horizontal foot speed over consecutive frames both in contact, by loops."""
+    p = m.joint_positions()
+    total, n = 0.0, 0
+    for k, j in enumerate(feet):
+        for f in range(m.num_frames - 1):
+            if c[f, k] and c[f + 1, k]:
+                d = p[f + 1, j] - p[f, j]
+                total += np.hypot(d[0], d[2]) / m.frame_time
+                n += 1
+    return total / n
+
+
+def _leg_joints(sk, feet):
+    """Joints below each hip (the hip is the ankle's grandparent), by walking up the tree."""
+    hips = {int(sk.parents[sk.parents[j]]) for j in feet if sk.parents[sk.parents[j]] >= 0}
+    out = set()
+    for j in range(len(sk)):
+        k = int(sk.parents[j])
+        while k >= 0:
+            if k in hips:
+                out.add(j)
+                break
+            k = int(sk.parents[k])
+    return out
+
+
+@pytest.fixture(scope="module")
+def skate_results(request):
+    root = request.getfixturevalue("shared_data")
+    out = {}
+    for name, first in _SKATE_CASES:
+        m = builtin_motion("walk", 30) if name.startswith("builtin:") else animkit.load(root / name)
+        c = foot_contacts(m)
+        out[name] = (m, c, cleanup_foot_skate(m, c), first)
+    return out
+
+
+@pytest.mark.parametrize("name", [n for n, _ in _SKATE_CASES])
+def test_cleanup_removes_sliding_and_stays_close(skate_results, name):
+    m, c, out, first = skate_results[name]
+    sk = m.skeleton
+    feet = find_feet(sk, m)
+    h = animkit.contacts.body_height(m)
+    before, after = _brute_sliding(m, c, feet), _brute_sliding(out, c, feet)
+    assert before == pytest.approx(foot_sliding(m, c))  # the library's figure agrees
+    assert after <= 0.3 * before, (before, after)  # at least 70% of the sliding removed
+    p0, p1 = m.joint_positions()[first:], out.joint_positions()[first:]
+    # close to the original: no joint moves more than 15% of the body height ...
+    assert np.linalg.norm(p1 - p0, axis=-1).max() < 0.15 * h
+    # ... and joints outside the legs move only with the body root (the pelvis adjustment)
+    legs = _leg_joints(sk, feet)
+    body = animkit.body.body_root(m)
+    above = set()
+    k = int(sk.parents[body])
+    while k >= 0:
+        above.add(k)
+        k = int(sk.parents[k])
+    shift = p1[:, body] - p0[:, body]
+    assert np.linalg.norm(shift, axis=-1).max() < 0.07 * h
+    for j in range(len(sk)):
+        if j in legs or j in above:
+            continue
+        assert np.allclose(p1[:, j] - p0[:, j], shift, atol=1e-9 * h), sk.names[j]
+    # no new pops: frame-to-frame moves and their changes stay within the original's
+    step0 = np.linalg.norm(np.diff(p0, axis=0), axis=-1)
+    step1 = np.linalg.norm(np.diff(p1, axis=0), axis=-1)
+    assert step1.max() <= 1.05 * step0.max() + 0.01 * h
+    acc0 = np.linalg.norm(np.diff(p0, 2, axis=0), axis=-1)
+    acc1 = np.linalg.norm(np.diff(p1, 2, axis=0), axis=-1)
+    assert acc1.max() <= acc0.max() + 0.025 * h
+
+
+def test_cleanup_pins_one_position_per_contact(skate_results):
+    m, c, out, _ = skate_results["bvh/bandai_namco/locomotion/dataset-1_walk_active_002.bvh"]
+    sk = m.skeleton
+    feet = find_feet(sk, m)
+    p = out.joint_positions()
+    h = animkit.contacts.body_height(m)
+    for k, j in enumerate(feet):
+        if sk.names[j].lower().startswith("toe"):
+            continue
+        f = 0
+        while f < m.num_frames:  # each contact interval of the ankle, by a loop
+            if not c[f, k]:
+                f += 1
+                continue
+            g = f
+            while g < m.num_frames and c[g, k]:
+                g += 1
+            seg = p[f:g, j]
+            assert np.ptp(seg[:, 0]) < 1e-6 * h and np.ptp(seg[:, 2]) < 1e-6 * h
+            assert np.ptp(seg[:, 1]) < 1e-6 * h  # one height too: the foot's ground height
+            f = g
+
+
+def test_cleanup_leaves_frames_far_from_contacts_untouched():
+    m = builtin_motion("walk", 30)
+    feet = find_feet(m.skeleton, m)
+    c = np.zeros((m.num_frames, len(feet)), dtype=bool)
+    c[30:40, 0] = True  # one left-ankle contact only
+    out = cleanup_foot_skate(m, c, blend=0.1)
+    # weight 0 (more than a blend time plus the pelvis smoothing's reach from the contact)
+    far = np.r_[0:15, 55 : m.num_frames]
+    assert np.array_equal(out.rotations[far], m.rotations[far])
+    assert np.array_equal(out.root_positions[far], m.root_positions[far])
+    # only the left leg's joints change anywhere
+    changed = {
+        m.skeleton.names[j]
+        for j in np.nonzero(np.any(out.rotations != m.rotations, axis=(0, 2)))[0]
+    }
+    assert changed <= {"left_thigh", "left_shin", "left_foot"}
+    p = out.joint_positions()[30:40, feet[0]]
+    assert np.ptp(p[:, 0]) < 1e-9 and np.ptp(p[:, 2]) < 1e-9
+
+
+def test_cleanup_blend_is_smooth_at_contact_edges():
+    m = builtin_motion("walk", 60)
+    feet = find_feet(m.skeleton, m)
+    c = foot_contacts(m)
+    out = cleanup_foot_skate(m, c, blend=0.15)
+    ankle = out.joint_positions()[:, feet[0]]
+    # the ankle's velocity has no jump where a contact starts or ends
+    v = np.diff(ankle, axis=0) / m.frame_time
+    v0 = np.diff(m.joint_positions()[:, feet[0]], axis=0) / m.frame_time
+    assert (
+        np.linalg.norm(np.diff(v, axis=0), axis=-1).max()
+        <= 1.5 * np.linalg.norm(np.diff(v0, axis=0), axis=-1).max() + 0.2
+    )
+
+
+def test_cleanup_speed_cmu(shared_data):
+    m = animkit.load(shared_data / "bvh/cmu_cgspeed_fairmotion/01_01.bvh")
+    c = foot_contacts(m)
+    cleanup_foot_skate(m[:50], c[:50])  # compile/warm the IK kernels
+    t = time.perf_counter()
+    cleanup_foot_skate(m, c)
+    # the target is < 1 s (see benchmarks/bench_deformation.py); loose here for loaded machines
+    assert time.perf_counter() - t < 3.0
+
+
+def test_foot_skate_report_figures():
+    m = builtin_motion("walk", 30)
+    c = foot_contacts(m)
+    out = cleanup_foot_skate(m, c)
+    r = foot_skate_report(m, out, c)
+    feet = find_feet(m.skeleton, m)
+    assert r.sliding_before == pytest.approx(_brute_sliding(m, c, feet), rel=1e-12)
+    assert r.sliding_after == pytest.approx(_brute_sliding(out, c, feet), rel=1e-12)
+    assert 0.3 < r.sliding_before < 0.4  # the built-in walk's feet slide about 34 cm/s
+    assert r.sliding_drop > 0.9
+    p0, p1 = m.joint_positions(), out.joint_positions()
+    assert r.max_deviation == pytest.approx(np.linalg.norm(p1 - p0, axis=-1).max())
+    assert r.max_jump_after == pytest.approx(np.linalg.norm(np.diff(p1, axis=0), axis=-1).max())
+    assert r.max_other_deviation < 1e-9
+    text = str(r)
+    assert "foot sliding" in text and "removed" in text
+
+
+def test_cleanup_bad_input():
+    m = builtin_motion("walk", 30)
+    c = foot_contacts(m)
+    with pytest.raises(MotionError, match="contacts must have shape"):
+        cleanup_foot_skate(m, c[:, :2])
+    with pytest.raises(MotionError, match="contacts must have shape"):
+        cleanup_foot_skate(m, c[:-1])
+    with pytest.raises(MotionError, match="booleans"):
+        cleanup_foot_skate(m, c.astype(float) * 2)
+    with pytest.raises(MotionError, match="blend"):
+        cleanup_foot_skate(m, c, blend=-0.1)
+    with pytest.raises(MotionError, match="blend"):
+        cleanup_foot_skate(m, c, blend=float("nan"))
+    with pytest.raises(MotionError, match="reach"):
+        cleanup_foot_skate(m, c, reach=1.5)
+    with pytest.raises(MotionError, match="feet"):
+        cleanup_foot_skate(m, feet=["no_such_joint"])
+    with pytest.raises(MotionError, match="Motion"):
+        cleanup_foot_skate(load_default().motions["walk"])
+    with pytest.raises(MotionError, match="same skeleton and length"):
+        foot_skate_report(m, m[:10])

@@ -338,6 +338,8 @@ _SKATE_CASES = [
     ("bvh/cmu_cgspeed_fairmotion/01_01.bvh", 1),
     ("bvh/bandai_namco/locomotion/dataset-1_walk_active_002.bvh", 0),
     ("bvh/bandai_namco/locomotion/dataset-2_walk-turn-left_normal_001.bvh", 0),
+    ("bvh/bandai_namco/locomotion/dataset-1_walk_old_002.bvh", 0),
+    ("bvh/cmu_cgspeed_delfem2/walk.bvh", 1),
     ("bvh/pymo/AV_8Walk_Meredith_HVHA_Rep1.bvh", 0),
     ("builtin:walk", 0),
 ]

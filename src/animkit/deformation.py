@@ -263,15 +263,22 @@ def warp(
     cur = m
     for i, (k, bi, bo) in enumerate(zip(keys, bins, bouts, strict=True)):
         w = warp_weights(t, k, bi, bo)
-        idx = np.nonzero(w > 0)[0]
-        if idx.size == 0:
+        nz = np.nonzero(w > 0)[0]
+        if nz.size == 0:
             continue
+        idx = slice(int(nz[0]), int(nz[-1]) + 1)  # the window is one run of frames
         wi = w[idx]
         src = cur.sample_arrays([k])
         drot, droot = dests[i]
         d = quat_mul(drot, quat_conjugate(src.rotations[0]))  # (J, 4)
         rv = quat_to_rotvec(d)  # shortest arc, angle in [0, pi]
-        rot[idx] = quat_mul(quat_from_rotvec(wi[:, None, None] * rv[None]), rot[idx])
+        ang = np.linalg.norm(rv, axis=-1)
+        axis = rv / np.where(ang > 0, ang, 1.0)[:, None]
+        half = 0.5 * wi[:, None] * ang[None]  # D^w = (cos(w a / 2), sin(w a / 2) axis)
+        dw = np.empty((wi.size, j, 4))
+        dw[..., 0] = np.cos(half)
+        dw[..., 1:] = np.sin(half)[..., None] * axis[None]
+        rot[idx] = quat_mul(dw, rot[idx])
         root[idx] += wi[:, None] * (droot - src.root_positions[0])
         p = postures[i]
         if tr is not None:
@@ -284,7 +291,6 @@ def warp(
             s_sc = src.scales[0] if src.scales is not None else np.ones((j, 3))
             d_sc = np.asarray(p.scales) if p.scales is not None else np.ones((j, 3))
             sc[idx] += wi[:, None, None] * (d_sc - s_sc)[None]
-        rot[idx] /= np.linalg.norm(rot[idx], axis=-1, keepdims=True)
         if i + 1 < n:
             cur = Motion._from_owned(
                 m.skeleton,

@@ -3,6 +3,7 @@
     animkit info FILE                     describe a motion file
     animkit convert IN OUT [options]      BVH/ASF-AMC -> BVH with unit, rate, order, axis changes
     animkit positions IN -o OUT [options] world joint positions to CSV, NPZ or JSON
+    animkit retarget IN --to TARGET -o OUT  play a motion on another skeleton
 
 A file that cannot be read gives one message naming the file, line and what was expected, and
 exit status 2.
@@ -407,6 +408,53 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _retarget_target(spec: str, args: argparse.Namespace, collected: list[str]):
+    """``--to``: ``builtin`` (the built-in humanoid skeleton), ``builtin:character`` or a
+    file: a glTF character (its rest posture), else a motion file's skeleton."""
+    from .data import humanoid_skeleton
+
+    if spec == "builtin":
+        return humanoid_skeleton()
+    obj = _load(spec, argparse.Namespace(), collected)
+    return obj if hasattr(obj, "rest_posture") else obj.skeleton
+
+
+def cmd_retarget(args: argparse.Namespace) -> int:
+    from .retarget import guess_mapping, retarget, retarget_report
+    from .skinning import Character
+
+    ext = os.path.splitext(args.output)[1].lower()
+    if ext not in (".bvh", ".glb", ".gltf"):
+        raise _UsageError(f"-o: retarget writes .bvh, .glb or .gltf, not {ext or 'no extension'}")
+    collected: list[str] = []
+    motion = _as_motion(_load(args.input, args, collected), args)
+    target = _retarget_target(args.to, args, collected)
+    mapping = guess_mapping(motion.skeleton, target)
+    if args.map:
+        given = _parse_map(args.map)
+        mapping = {a: b for a, b in mapping.items() if b not in given.values()}
+        mapping.update(given)
+    result = retarget(motion, target, mapping=mapping, pin_feet=not args.no_pin)
+    _print_warnings(collected)
+    if isinstance(target, Character) and ext != ".bvh":
+        out = Character(
+            target.skeleton,
+            target.meshes,
+            rest=target.rest_posture,
+            motions=[result],
+            name=target.name,
+        )
+        save(out, args.output)
+    else:
+        save(result, args.output)
+    print(
+        f"wrote {args.output}: {result.num_frames} frames, {len(result.skeleton)} joints, "
+        f"{len(mapping)} mapped"
+    )
+    print(retarget_report(motion, result, mapping))
+    return 0
+
+
 def _csv_field(s: str) -> str:
     return '"' + s.replace('"', '""') + '"' if any(c in s for c in ',"\n') else s
 
@@ -503,6 +551,29 @@ def build_parser() -> argparse.ArgumentParser:
     add_read_options(sp)
     add_transform_options(sp)
     sp.set_defaults(func=cmd_positions)
+
+    sp = sub.add_parser(
+        "retarget",
+        help="play a motion on another skeleton",
+        description="Retarget IN (BVH, ASF/AMC, glTF or builtin:NAME) onto the skeleton of "
+        "TARGET (a BVH file, a glTF character, or 'builtin' for the built-in humanoid) and "
+        "write OUT (.bvh, or .glb/.gltf: with TARGET's meshes when it is a glTF character). "
+        "Joints are matched by guess_mapping; prints the bone-direction error and the foot "
+        "sliding of source and result.",
+    )
+    sp.add_argument("input", metavar="IN")
+    sp.add_argument("--to", required=True, metavar="TARGET", help="a .bvh/.glb file or builtin")
+    sp.add_argument("-o", "--output", required=True, metavar="OUT", help=".bvh, .glb or .gltf")
+    sp.add_argument(
+        "--map",
+        metavar="A=B,...",
+        help="source joint A drives target joint B, replacing the guessed pairs of A and B",
+    )
+    sp.add_argument(
+        "--no-pin", action="store_true", help="do not pin the feet over the source's contacts"
+    )
+    add_read_options(sp)
+    sp.set_defaults(func=cmd_retarget)
 
     sp = sub.add_parser(
         "view",

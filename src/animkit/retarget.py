@@ -425,23 +425,84 @@ def _leaf_points(sk: Skeleton, j: int, pos: NDArray, es: NDArray) -> NDArray | N
     return None
 
 
-def _fit_rotation(u: NDArray, v: NDArray) -> NDArray:
-    """The rotation (w, x, y, z) taking unit directions ``u (n, 3)`` onto ``v (n, 3)`` best
-    (Kabsch); the shortest arc for one direction or parallel ones."""
-    if len(u) == 1 or np.linalg.matrix_rank(u, tol=0.05) < 2:
-        return quat_between(u[0], v[0])
-    h = u.T @ v
-    uu, _, vt = np.linalg.svd(h)
-    d = np.sign(np.linalg.det(vt.T @ uu.T))
-    m = vt.T @ np.diag([1.0, 1.0, d]) @ uu.T
-    return matrix_to_quat(m)
+def _frame(p: NDArray, q: NDArray | None) -> NDArray | None:
+    """An orthonormal frame (columns) with its first axis along ``p`` and its second in the
+    plane of ``p`` and ``q``; ``None`` when ``q`` is missing or nearly parallel to ``p``."""
+    if q is None:
+        return None
+    e1 = _unit(p)
+    e2 = q - np.dot(q, e1) * e1
+    if np.linalg.norm(e2) < 0.1 * np.linalg.norm(q):
+        return None
+    e2 = _unit(e2)
+    return np.stack([e1, e2, np.cross(e1, e2)], axis=1)
 
 
-@dataclass(frozen=True)
-class _Plan:
-    pairs: dict[int, int]
-    corrections: NDArray  # (n, 4) per mapped target joint: world rest correction
-    scale: float
+def _align(u: NDArray, v: NDArray, u2: NDArray | None, v2: NDArray | None) -> NDArray:
+    """The rotation taking the primary direction ``u`` exactly onto ``v`` and the secondary
+    direction ``u2`` as close as it can onto ``v2`` (aim and up); the shortest arc without a
+    usable secondary direction."""
+    fu, fv = _frame(u, u2), _frame(v, v2)
+    if fu is None or fv is None:
+        return quat_between(u, v)
+    return matrix_to_quat(fv @ fu.T)
+
+
+def _primary(group: list[tuple[int, int, int, int]], side: list[str | None]) -> tuple:
+    """Of one segment's bones, the primary one (along a central chain: the spine from the
+    pelvis, the neck from the chest; else the first) and the bones giving the sideways
+    direction (a left and a right one, else the others)."""
+    central = [b for b in group if side[b[1]] is None]
+    prim = central[0] if central else group[0]
+    left = [b for b in group if side[b[1]] == "l"]
+    right = [b for b in group if side[b[1]] == "r"]
+    if left and right:
+        return prim, (left[0], right[0])
+    others = [b for b in group if b is not prim]
+    return prim, (others[0], None) if others else None
+
+
+def _rest_corrections(
+    pairs: dict[int, int],
+    ska: Skeleton,
+    skb: Skeleton,
+    pa0: NDArray,
+    pb0: NDArray,
+    side_a: list[str | None],
+    esa: NDArray,
+    esb: NDArray,
+) -> dict[int, NDArray]:
+    """Per mapped source joint, the world rotation that turns the target's rest bone
+    directions onto the source's: the primary bone exactly, the sideways direction (hip to
+    hip, shoulder to shoulder) as well as the shapes allow."""
+    groups: dict[int, list] = {s: [] for s in pairs}
+    for b in _bone_pairs(pairs, ska, skb, pa0, pb0):
+        groups[b[0]].append(b)
+    corr: dict[int, NDArray] = {}
+
+    def du(b):
+        return _unit(pb0[b[3]] - pb0[b[2]])
+
+    def dv(b):
+        return _unit(pa0[b[1]] - pa0[b[0]])
+
+    for s, t in pairs.items():
+        g = groups[s]
+        if g:
+            prim, sec = _primary(g, side_a)
+            u2 = v2 = None
+            if sec is not None:
+                a, b = sec
+                u2 = du(a) - (du(b) if b is not None else 0.0)
+                v2 = dv(a) - (dv(b) if b is not None else 0.0)
+            corr[s] = _align(du(prim), dv(prim), u2, v2)
+            continue
+        ea, eb = _leaf_points(ska, s, pa0, esa), _leaf_points(skb, t, pb0, esb)
+        if ea is not None and eb is not None:
+            corr[s] = quat_between(eb - pb0[t], ea - pa0[s])
+        else:
+            corr[s] = np.array([1.0, 0.0, 0.0, 0.0])
+    return corr
 
 
 def _leg_length(body: _Body, pos: NDArray) -> float | None:
@@ -508,19 +569,8 @@ def retarget(
     esb = _end_sites_world(rest_b)
 
     # per-bone rest correction: target rest bone directions onto the source's
-    bones = _bone_pairs(pairs, ska, skb, pa0, pb0)
-    dirs: dict[int, tuple[list[NDArray], list[NDArray]]] = {s: ([], []) for s in pairs}
-    for s, s2, t, t2 in bones:
-        dirs[s][0].append(_unit(pb0[t2] - pb0[t]))
-        dirs[s][1].append(_unit(pa0[s2] - pa0[s]))
-    corr: dict[int, NDArray] = {}
-    for s, t in pairs.items():
-        u, v = dirs[s]
-        if not u:
-            ea, eb = _leaf_points(ska, s, pa0, esa), _leaf_points(skb, t, pb0, esb)
-            if ea is not None and eb is not None:
-                u, v = [_unit(eb - pb0[t])], [_unit(ea - pa0[s])]
-        corr[s] = _fit_rotation(np.array(u), np.array(v)) if u else np.array([1.0, 0, 0, 0])
+    body_a, body_b = _Body(ska), _Body(skb)
+    corr = _rest_corrections(pairs, ska, skb, pa0, pb0, body_a.side, esa, esb)
 
     # world transfer: W_b(f) = W_a(f) * W_a0^-1 * C * W_b0
     wa = world_rotations(ska, motion.rotations)  # (F, Ja, 4)
@@ -539,7 +589,6 @@ def retarget(
     rot_b = local_rotations(skb, wb)
 
     # the body's path, scaled by the leg lengths
-    body_a, body_b = _Body(ska), _Body(skb)
     la, lb = _leg_length(body_a, pa0), _leg_length(body_b, pb0)
     if la and lb:
         scale = lb / la
@@ -563,15 +612,71 @@ def retarget(
         translations[:, hips_b] = local
         root = np.broadcast_to(rest_b.root_position, (nf, 3)).copy()
     keep_translations = rest_b.translations is not None or hips_b != 0
-    result = Motion(
-        skb,
-        rot_b,
-        root,
-        motion.frame_time,
-        translations=translations if keep_translations else None,
-        name=motion.name,
-    )
-    return _pin_feet(motion, result, pairs, wb) if pin_feet else result
+
+    def build() -> Motion:
+        return Motion(
+            skb,
+            rot_b,
+            root,
+            motion.frame_time,
+            translations=translations if keep_translations else None,
+            name=motion.name,
+        )
+
+    result = build()
+    feet = _Feet(motion, body_a, pairs)
+    # the floor: the target's feet touch y = 0 where the source's feet are planted
+    dy = _floor_height(result, feet)
+    if dy != 0.0:
+        if hips_b == 0:
+            root[:, 1] -= dy
+        else:
+            translations[:, hips_b] -= quat_apply(quat_conjugate(qb0[p]), [0.0, dy, 0.0])
+        result = build()
+    return _pin_feet(result, feet, wb) if pin_feet else result
+
+
+class _Feet:
+    """The source's foot contacts per side and the target joints they map to."""
+
+    def __init__(self, source: Motion, body_a: _Body, pairs: dict[int, int]) -> None:
+        feet_a = find_feet(source.skeleton, source)
+        contacts = foot_contacts(source, feet_a)
+        col = {j: k for k, j in enumerate(feet_a)}
+        #: per side: (target ankle, target toe or None, ankle contacts, toe contacts or None)
+        self.sides: list[tuple[int, int | None, NDArray, NDArray | None]] = []
+        for s in ("l", "r"):
+            fa = body_a.roles.get(f"foot_{s}")
+            ta = body_a.roles.get(f"toe_{s}")
+            if fa is None or fa not in pairs or fa not in col:
+                continue
+            toe = ta is not None and ta in pairs and ta in col
+            self.sides.append(
+                (
+                    pairs[fa],
+                    pairs[ta] if toe else None,
+                    contacts[:, col[fa]],
+                    contacts[:, col[ta]] if toe else None,
+                )
+            )
+
+
+def _floor_height(result: Motion, feet: _Feet) -> float:
+    """The median height of the target feet's lowest point (joints and end sites below the
+    ankle) over the source's contact frames: where the target's floor is (0 without
+    contacts)."""
+    sk = result.skeleton
+    pos = result.joint_positions()
+    es = result.end_site_positions() if sk.num_end_sites else np.zeros((len(result), 0, 3))
+    lows = []
+    for fb, _, c_f, c_t in feet.sides:
+        joints = [fb, *sk.descendants(fb)]
+        sites = np.nonzero(np.isin(sk.end_site_parents, joints))[0]
+        y = np.concatenate([pos[:, joints, 1], es[:, sites, 1]], axis=1).min(axis=1)
+        planted = c_f if c_t is None else (c_f | c_t)
+        lows.append(y[planted])
+    low = np.concatenate(lows) if lows else np.zeros(0)
+    return float(np.median(low)) if low.size else 0.0
 
 
 def _ancestors(sk: Skeleton, j: int) -> list[int]:
@@ -632,35 +737,25 @@ def _intervals(c: NDArray) -> list[tuple[int, int]]:
     return list(zip(np.nonzero(d == 1)[0], np.nonzero(d == -1)[0], strict=True))
 
 
-def _pin_feet(source: Motion, result: Motion, pairs: dict[int, int], wb: NDArray) -> Motion:
-    """Pin the target's ankles over the source's foot contacts with analytic leg IK."""
+def _pin_feet(result: Motion, feet: _Feet, wb: NDArray) -> Motion:
+    """Pin the target's ankles over the source's foot contacts with analytic leg IK: each
+    contact interval holds the ankle (or, once the heel is up, the toe) at its mean position
+    over the interval, the correction fading in and out over :data:`BLEND_SECONDS`."""
     from .ik import solve_motion
 
-    ska, skb = source.skeleton, result.skeleton
-    body_a = _Body(ska)
-    feet_a = find_feet(ska, source)
-    contacts = foot_contacts(source, feet_a)
-    col = {j: k for k, j in enumerate(feet_a)}
+    skb = result.skeleton
     pos = result.joint_positions()
     blend = max(round(BLEND_SECONDS / result.frame_time), 1)
     targets: dict[str, NDArray] = {}
     orient: dict[str, NDArray] = {}
-    for s in ("l", "r"):
-        fa = body_a.roles.get(f"foot_{s}")
-        ta = body_a.roles.get(f"toe_{s}")
-        if fa is None or fa not in pairs or fa not in col:
-            continue
-        fb = pairs[fa]
+    for fb, tb, c_f, c_t in feet.sides:
         if skb.parents[fb] < 0 or skb.parents[skb.parents[fb]] < 0:
             continue
         off = np.zeros((len(result), 3))
-        c_f = contacts[:, col[fa]]
         active = c_f.copy()
         for a, b in _intervals(c_f):
             off[a:b] = pos[a:b, fb].mean(axis=0) - pos[a:b, fb]
-        if ta is not None and ta in pairs and ta in col:
-            tb = pairs[ta]
-            c_t = contacts[:, col[ta]]
+        if tb is not None and c_t is not None:
             for a, b in _intervals(c_t):
                 pin = pos[a:b, tb].mean(axis=0)
                 only = ~c_f[a:b]
@@ -672,10 +767,32 @@ def _pin_feet(source: Motion, result: Motion, pairs: dict[int, int], wb: NDArray
         orient[skb.names[fb]] = np.where(used[:, None], wb[:, fb], np.nan)
     if not targets:
         return result
-    return solve_motion(result, targets, method="analytic", orientations=orient)
+    # solved on a copy without hinges and limits: the transferred rotations do not keep the
+    # target's joint limits either, and a clamped ankle would turn the planted foot
+    free = Skeleton(skb.names, skb.parents, skb.offsets, name=skb.name)
+    loose = Motion._from_owned(
+        free,
+        np.array(result.rotations),
+        np.array(result.root_positions),
+        result.frame_time,
+        translations=None if result.translations is None else np.array(result.translations),
+    )
+    solved = solve_motion(loose, targets, method="analytic", orientations=orient)
+    return result.replace(rotations=solved.rotations, root_positions=solved.root_positions)
 
 
 # ---------------------------------------------------------------------------- self-check
+
+
+def _report_bones(pairs: dict[int, int], ska: Skeleton, skb: Skeleton) -> list[tuple]:
+    """The articulated bones compared by the report: each mapped joint's primary bone (see
+    :func:`_primary`). The other links of a branching segment (pelvis to hips, chest to
+    shoulders) are fixed in its shape, which differs between skeletons."""
+    side = _Body(ska).side
+    groups: dict[int, list] = {}
+    for b in _bone_pairs(pairs, ska, skb, ska.rest_positions(), skb.rest_positions()):
+        groups.setdefault(b[0], []).append(b)
+    return [_primary(g, side)[0] for g in groups.values()]
 
 
 @dataclass(frozen=True)
@@ -684,7 +801,9 @@ class RetargetReport:
 
     Attributes:
         mean_direction_error: mean angle (degrees) between the world directions of the
-            mapped bones (joint -> next mapped joint) in source and result, over all frames.
+            mapped bones in source and result over all frames: for each mapped joint, the
+            link to its next mapped joint (along the spine or neck where the segment
+            branches; the other links of a pelvis or chest are its shape, not compared).
         max_direction_error: the largest such angle (degrees).
         bones: number of mapped bones compared.
         source_sliding: foot sliding of the source (its units per second).
@@ -731,7 +850,7 @@ def retarget_report(
         mapping = guess_mapping(ska, skb)
     pairs = _check_mapping(mapping, ska, skb)
     pa, pb = source.joint_positions(), result.joint_positions()
-    bones = _bone_pairs(pairs, ska, skb, ska.rest_positions(), skb.rest_positions())
+    bones = _report_bones(pairs, ska, skb)
     if bones:
         s, s2, t, t2 = (np.array(x) for x in zip(*bones, strict=True))
         da = pa[:, s2] - pa[:, s]

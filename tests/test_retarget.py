@@ -1,0 +1,397 @@
+"""Retargeting (animkit.retarget) on the shared mocap.
+
+Oracles: the delfem2 copy of CMU 01_01 (the same capture with other names and offsets: its own
+motion gives the bone directions the retargeted motion must have), bone directions and lengths
+computed here from forward kinematics and the skeletons' offsets, hand-written joint tables for
+the naming conventions, and an A-pose rest made here by turning the built-in arms.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from animkit.body import body_root
+from animkit.cli import main
+from animkit.contacts import find_feet, foot_contacts, foot_sliding
+from animkit.data import builtin_motion, humanoid_skeleton
+from animkit.errors import MotionError
+from animkit.io import load
+from animkit.motion import Motion, Posture
+from animkit.retarget import guess_mapping, retarget, retarget_report
+from animkit.rotations import quat_from_axis_angle
+from animkit.skeleton import Skeleton
+
+CMU = "bvh/cmu_cgspeed_fairmotion/01_01.bvh"
+DELFEM = "bvh/cmu_cgspeed_delfem2/jump.bvh"
+BANDAI = "bvh/bandai_namco/dataset-1_walk_normal_002.bvh"
+
+# (source bone, target bone) as (parent joint, child joint) pairs: the articulated limbs
+CMU_LIMBS = [
+    ("LeftUpLeg", "LeftLeg"),
+    ("LeftLeg", "LeftFoot"),
+    ("RightUpLeg", "RightLeg"),
+    ("RightLeg", "RightFoot"),
+    ("LeftArm", "LeftForeArm"),
+    ("LeftForeArm", "LeftHand"),
+    ("RightArm", "RightForeArm"),
+    ("RightForeArm", "RightHand"),
+    ("Neck1", "Head"),
+]
+HUMANOID_LIMBS = [
+    ("left_thigh", "left_shin"),
+    ("left_shin", "left_foot"),
+    ("right_thigh", "right_shin"),
+    ("right_shin", "right_foot"),
+    ("left_upper_arm", "left_forearm"),
+    ("left_forearm", "left_hand"),
+    ("right_upper_arm", "right_forearm"),
+    ("right_forearm", "right_hand"),
+    ("neck", "head"),
+]
+BANDAI_LIMBS = [
+    ("UpperLeg_L", "LowerLeg_L"),
+    ("LowerLeg_L", "Foot_L"),
+    ("UpperLeg_R", "LowerLeg_R"),
+    ("LowerLeg_R", "Foot_R"),
+    ("UpperArm_L", "LowerArm_L"),
+    ("LowerArm_L", "Hand_L"),
+    ("UpperArm_R", "LowerArm_R"),
+    ("LowerArm_R", "Hand_R"),
+    ("Neck", "Head"),
+]
+
+
+@pytest.fixture(scope="module")
+def cmu(shared_data) -> Motion:
+    return load(shared_data / CMU)
+
+
+@pytest.fixture(scope="module")
+def delfem(shared_data) -> Motion:
+    return load(shared_data / DELFEM)
+
+
+@pytest.fixture(scope="module")
+def bandai(shared_data) -> Motion:
+    return load(shared_data / BANDAI)
+
+
+def _angles(ma: Motion, bones_a, mb: Motion, bones_b) -> np.ndarray:
+    """``(F, bones)`` angles in degrees between the world bone vectors of two motions."""
+    pa, pb = ma.joint_positions(), mb.joint_positions()
+    ia = [(ma.skeleton.index(a), ma.skeleton.index(b)) for a, b in bones_a]
+    ib = [(mb.skeleton.index(a), mb.skeleton.index(b)) for a, b in bones_b]
+    da = np.stack([pa[:, c] - pa[:, p] for p, c in ia], axis=1)
+    db = np.stack([pb[:, c] - pb[:, p] for p, c in ib], axis=1)
+    cos = np.sum(da * db, -1) / (np.linalg.norm(da, axis=-1) * np.linalg.norm(db, axis=-1))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def _leg(sk: Skeleton, shin: str, foot: str) -> float:
+    """Thigh + shin length from the offsets, the mean of both sides (``shin``/``foot`` name
+    the left side; the right's names swap Left/Right, _L/_R, left_/right_)."""
+    out = []
+    for a, b in ((shin, foot), (_right(shin), _right(foot))):
+        out.append(
+            np.linalg.norm(sk.offsets[sk.index(a)]) + np.linalg.norm(sk.offsets[sk.index(b)])
+        )
+    return float(np.mean(out))
+
+
+def _right(name: str) -> str:
+    return name.replace("Left", "Right").replace("_L", "_R").replace("left_", "right_")
+
+
+# ---------------------------------------------------------------------------- mappings
+
+EXPECTED_PAIRS = {
+    # file: {source joint: built-in humanoid joint}
+    CMU: {
+        "Hips": "pelvis",
+        "LeftUpLeg": "left_thigh",
+        "LeftLeg": "left_shin",
+        "LeftFoot": "left_foot",
+        "LeftToeBase": "left_toes",
+        "RightUpLeg": "right_thigh",
+        "LeftShoulder": "left_clavicle",
+        "LeftArm": "left_upper_arm",
+        "LeftForeArm": "left_forearm",
+        "RightHand": "right_hand",
+        "Head": "head",
+        "Spine1": "chest",
+    },
+    BANDAI: {
+        "Hips": "pelvis",
+        "UpperLeg_L": "left_thigh",
+        "LowerLeg_L": "left_shin",
+        "Foot_L": "left_foot",
+        "Toes_R": "right_toes",
+        "Shoulder_L": "left_clavicle",
+        "UpperArm_L": "left_upper_arm",
+        "LowerArm_R": "right_forearm",
+        "Hand_R": "right_hand",
+        "Chest": "chest",
+        "Neck": "neck",
+    },
+    "bvh/mixamo_via_bvh-python/test_freebvh.bvh": {
+        "mixamorig:Hips": "pelvis",
+        "mixamorig:LeftUpLeg": "left_thigh",
+        "mixamorig:RightLeg": "right_shin",
+        "mixamorig:LeftToeBase": "left_toes",
+        "mixamorig:LeftShoulder": "left_clavicle",
+        "mixamorig:LeftArm": "left_upper_arm",
+        "mixamorig:RightForeArm": "right_forearm",
+        "mixamorig:Spine2": "chest",
+        "mixamorig:Head": "head",
+    },
+    "bvh/makehuman/walk1.bvh": {
+        "Root": "pelvis",  # MakeHuman's "Hips" is a helper below Root that carries the legs
+        "UpLeg_L": "left_thigh",
+        "LoLeg_R": "right_shin",
+        "Foot_L": "left_foot",
+        "Toe_R": "right_toes",
+        "Clavicle_L": "left_clavicle",
+        "UpArm_L": "left_upper_arm",
+        "LoArm_R": "right_forearm",
+        "Hand_L": "left_hand",
+        "Head": "head",
+    },
+    "bvh/mocapbank_via_bvh-python/test_mocapbank.bvh": {
+        "LeftCollar": "left_clavicle",
+        "LeftShoulder": "left_upper_arm",  # with a collar, "shoulder" is the upper arm
+        "LeftElbow": "left_forearm",
+        "LeftWrist": "left_hand",
+        "LeftHip": "left_thigh",
+        "RightKnee": "right_shin",
+        "RightAnkle": "right_foot",
+    },
+    "asf_amc/cmu/01.asf": {
+        "root": "pelvis",
+        "lfemur": "left_thigh",
+        "rtibia": "right_shin",
+        "lfoot": "left_foot",
+        "lhumerus": "left_upper_arm",
+        "rradius": "right_forearm",
+        "lwrist": "left_hand",
+        "lclavicle": "left_clavicle",
+    },
+}
+
+
+@pytest.mark.parametrize("rel", sorted(EXPECTED_PAIRS))
+def test_guess_mapping_conventions(shared_data, rel):
+    src = load(shared_data / rel)
+    got = guess_mapping(src, humanoid_skeleton())
+    for a, b in EXPECTED_PAIRS[rel].items():
+        assert got.get(a) == b, (a, got.get(a), b)
+    assert len(set(got.values())) == len(got)  # one source joint per target joint
+    # the reverse direction pairs the same joints
+    back = guess_mapping(humanoid_skeleton(), src)
+    for a, b in EXPECTED_PAIRS[rel].items():
+        assert back.get(b) == a
+
+
+def test_guess_mapping_between_files(cmu, delfem, bandai):
+    assert guess_mapping(humanoid_skeleton(), humanoid_skeleton()) == {
+        n: n for n in humanoid_skeleton().names
+    }
+    m = guess_mapping(cmu, delfem)  # same names: all but the renamed finger joints
+    assert m["LHipJoint"] == "LHipJoint" and m["Neck"] == "Neck" and m["RThumb"] == "RThumb"
+    assert "LFingers" not in m and len(m) == 29
+    b = guess_mapping(cmu, bandai.skeleton)
+    assert b["Hips"] == "Hips" and b["LeftLeg"] == "LowerLeg_L" and "joint_Root" not in b.values()
+    assert b["LowerBack"] == "Spine" and b["Spine1"] == "Chest" and b["Neck1"] == "Neck"
+
+
+# ---------------------------------------------------------------------------- the oracle pair
+
+
+def test_cmu_onto_delfem2_matches_its_own_motion(cmu, delfem):
+    sk = delfem.skeleton
+    bones = [(sk.names[sk.parents[j]], sk.names[j]) for j in range(1, len(sk))]
+    bones = [(p, c) for p, c in bones if np.linalg.norm(sk.offsets[sk.index(c)]) > 1e-9]
+    plain = retarget(cmu, sk, pin_feet=False)
+    ang = _angles(delfem, bones, plain, bones)[1:]  # frame 0: the files' T-poses differ
+    assert ang.max() < 1e-3
+    # the path: scaled by the leg-length ratio computed from the offsets
+    ratio = _leg(sk, "LeftLeg", "LeftFoot") / _leg(cmu.skeleton, "LeftLeg", "LeftFoot")
+    dx = plain.root_positions[:, [0, 2]] - plain.root_positions[0, [0, 2]]
+    dx_own = delfem.root_positions[:, [0, 2]] - delfem.root_positions[0, [0, 2]]
+    np.testing.assert_allclose(dx, dx_own * ratio, atol=1e-6 * sk.height())
+    # feet pinned: the legs move, everything else stays; sliding drops
+    pinned = retarget(cmu, sk)
+    ang = _angles(delfem, bones, pinned, bones)[1:]
+    legs = [k for k, (p, _) in enumerate(bones) if "Leg" in p or "Foot" in p]
+    rest = [k for k in range(len(bones)) if k not in legs]
+    assert ang[:, rest].max() < 1e-3
+    assert ang[:, legs].mean() < 1.0 and np.percentile(ang[:, legs], 99) < 8.0
+    feet = find_feet(cmu.skeleton)
+    c = foot_contacts(cmu, feet)
+    src = foot_sliding(cmu, c, feet)
+    res = foot_sliding(pinned, c, [sk.index(cmu.skeleton.names[j]) for j in feet])
+    assert res < 0.5 * src
+    print(
+        f"CMU -> delfem2 jump: leg bones {ang[:, legs].mean():.2f} deg mean; sliding "
+        f"{src:.3f} -> {res:.3f} units/s"
+    )
+
+
+# ---------------------------------------------------------------------------- other skeletons
+
+
+@pytest.mark.parametrize("which", ["humanoid", "bandai"])
+def test_cmu_onto_other_skeletons(cmu, bandai, which):
+    if which == "humanoid":
+        sk, limbs, hips, legs = (
+            humanoid_skeleton(),
+            HUMANOID_LIMBS,
+            "pelvis",
+            ("left_shin", "left_foot"),
+        )
+    else:
+        sk, limbs, hips, legs = bandai.skeleton, BANDAI_LIMBS, "Hips", ("LowerLeg_L", "Foot_L")
+    plain = retarget(cmu, sk, pin_feet=False)
+    assert _angles(cmu, CMU_LIMBS, plain, limbs).max() < 1e-3
+    res = retarget(cmu, sk)
+    ang = _angles(cmu, CMU_LIMBS, res, limbs)
+    assert ang[:, 4:].max() < 1e-3  # arms and head: untouched by the leg IK
+    assert ang[:, :4].mean() < 3.0
+    # the body: scaled by the leg lengths, in the target's units; it faces the same way
+    ratio = _leg(sk, *legs) / _leg(cmu.skeleton, "LeftLeg", "LeftFoot")
+    pa = cmu.joint_positions()[:, cmu.skeleton.index("Hips")]
+    pb = res.joint_positions()[:, sk.index(hips)]
+    np.testing.assert_allclose(
+        pb[:, [0, 2]] - pb[0, [0, 2]], (pa[:, [0, 2]] - pa[0, [0, 2]]) * ratio, atol=1e-6
+    )
+    assert body_root(res) == sk.index(hips)  # Bandai: joint_Root stays, Hips carries the body
+    side_a = _hip_vector(cmu, "LeftUpLeg", "RightUpLeg")
+    side_b = _hip_vector(res, *[a for a, _ in limbs[0:3:2]])
+    turn = np.degrees(np.arccos(np.clip(np.sum(side_a * side_b, -1), -1, 1)))
+    assert np.median(turn) < 5.0
+    # feet on the floor: over the source's contacts the lowest point of the planted foot
+    # (ankle, toe joint, toe tip) is at y = 0, and it does not sink far below
+    feet = find_feet(cmu.skeleton)
+    c = foot_contacts(cmu, feet)
+    names = guess_mapping(cmu, sk)
+    feet_b = [sk.index(names[cmu.skeleton.names[j]]) for j in feet]
+    pos, es = res.joint_positions(), res.end_site_positions()
+    lows = []
+    for k in (0, 2):  # left, right: (ankle, toe) columns
+        tips = [e for e, p in enumerate(sk.end_site_parents) if p == feet_b[k + 1]]
+        y = np.concatenate([pos[:, feet_b[k : k + 2], 1], es[:, tips, 1]], axis=1).min(axis=1)
+        lows.append(y[c[:, k] | c[:, k + 1]])
+    low = np.concatenate(lows)
+    leg = _leg(sk, *legs)
+    assert abs(np.median(low)) < 0.005 * leg and np.percentile(low, 5) > -0.05 * leg
+    # foot sliding in body heights per second: not worse than the source's
+    rep = retarget_report(cmu, res, guess_mapping(cmu, sk))
+    assert rep.result_sliding_rel <= rep.source_sliding_rel
+    assert rep.mean_direction_error < 3.0 and rep.max_direction_error < 40.0
+    print(f"CMU -> {which}: {rep}")
+
+
+def _hip_vector(m: Motion, left: str, right: str) -> np.ndarray:
+    p = m.joint_positions()
+    v = p[:, m.skeleton.index(left)] - p[:, m.skeleton.index(right)]
+    v[:, 1] = 0.0
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+# ---------------------------------------------------------------------------- rest poses
+
+
+def _apose_skeleton(sk: Skeleton, degrees: float) -> Skeleton:
+    """The built-in humanoid with its arms' offsets turned down (an A-pose rest)."""
+    off = np.array(sk.offsets)
+    es = [
+        (n, int(p), np.array(o))
+        for n, p, o in zip(sk.end_site_names, sk.end_site_parents, sk.end_site_offsets, strict=True)
+    ]
+    for side, sign in (("left", -1.0), ("right", 1.0)):
+        a = np.radians(sign * degrees)
+        m = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+        for j in (f"{side}_forearm", f"{side}_hand"):
+            off[sk.index(j)] = m @ off[sk.index(j)]
+        es = [(n, p, m @ o if n == f"{side}_fingertip" else o) for n, p, o in es]
+    return Skeleton(sk.names, sk.parents, off, end_sites=es, name="apose")
+
+
+def test_tpose_source_onto_apose_targets():
+    wave = builtin_motion("wave", 30)
+    sk = humanoid_skeleton()
+    arms = HUMANOID_LIMBS[4:8]
+    # (a) the rest pose given as a posture with the arms turned down 40 degrees
+    rot = np.tile([1.0, 0.0, 0.0, 0.0], (len(sk), 1))
+    rot[sk.index("left_upper_arm")] = quat_from_axis_angle([0, 0, 1], np.radians(-40))
+    rot[sk.index("right_upper_arm")] = quat_from_axis_angle([0, 0, 1], np.radians(40))
+    apose = Posture(sk, rot, sk.offsets[0])
+    res = retarget(wave, apose, pin_feet=False)
+    assert _angles(wave, arms, res, arms).max() < 1e-3
+    # (b) a skeleton whose own rest (identity rotations) is an A-pose
+    ska = _apose_skeleton(sk, 40.0)
+    res = retarget(wave, ska)
+    assert _angles(wave, arms, res, arms).max() < 1e-3
+    # without the rest correction the arms would be 40 degrees off: the check can fail
+    naive = Motion(ska, wave.rotations, wave.root_positions, wave.frame_time)
+    assert _angles(wave, arms, naive, arms).max() > 35.0
+    # and back: an A-pose source onto the T-pose skeleton
+    back = retarget(res, sk)
+    assert _angles(wave, arms, back, arms).max() < 1e-3
+
+
+# ---------------------------------------------------------------------------- bad input
+
+
+def test_bad_input(shared_data, cmu):
+    sk = humanoid_skeleton()
+    sinus = load(shared_data / "bvh/fairmotion_synthetic/sinusoidal.bvh")
+    with pytest.raises(MotionError, match="mapping: no joints"):
+        retarget(sinus, sk)
+    with pytest.raises(MotionError, match="mapping: no joints"):
+        retarget(cmu, sk, mapping={})
+    with pytest.raises(MotionError, match="'Hipz'"):
+        retarget(cmu, sk, mapping={"Hipz": "pelvis"})
+    with pytest.raises(MotionError, match="target joint 'hips'"):
+        retarget(cmu, sk, mapping={"Hips": "hips"})
+    with pytest.raises(MotionError, match="mapped twice"):
+        retarget(cmu, sk, mapping={"Hips": "pelvis", "LowerBack": "pelvis"})
+    with pytest.raises(MotionError, match="target:"):
+        retarget(cmu, "humanoid")
+    with pytest.raises(MotionError, match="motion:"):
+        retarget(sk, sk)
+    with pytest.raises(MotionError, match="src:"):
+        guess_mapping(3, sk)
+    walk = builtin_motion("walk", 30)
+    root = np.array(walk.root_positions)
+    root[5, 1] = np.nan  # a motion made without the constructor's checks
+    bad = Motion._from_owned(walk.skeleton, np.array(walk.rotations), root, walk.frame_time)
+    with pytest.raises(MotionError, match=r"motion\.root_positions"):
+        retarget(bad, sk)
+    with pytest.raises(MotionError, match="frames"):
+        retarget_report(walk, walk[:10])
+
+
+# ---------------------------------------------------------------------------- command line
+
+
+def test_cli_retarget(shared_data, tmp_path, capsys):
+    out = tmp_path / "on_builtin.bvh"
+    src = str(shared_data / "bvh/cmu_cgspeed_delfem2/walk.bvh")
+    assert main(["retarget", src, "--to", "builtin", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "bone directions: mean" in text and "foot sliding: source" in text
+    back = load(out)
+    assert back.skeleton.names == humanoid_skeleton().names and back.num_frames == 344
+    out2 = tmp_path / "on_bandai.glb"
+    args = ["retarget", src, "--to", str(shared_data / BANDAI), "-o", str(out2)]
+    assert main([*args, "--map", "LowerBack=Spine"]) == 0
+    glb = load(out2)
+    assert glb.skeleton.names[0] == "joint_Root"
+    assert glb.motions[0].duration == pytest.approx(343 * 0.0083333, abs=1e-3)
+    capsys.readouterr()
+    assert main(["retarget", src, "--to", "builtin", "-o", str(out), "--map", "Nope=pelvis"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "'Nope'" in err and "Traceback" not in err
+    assert main(["retarget", str(tmp_path / "missing.bvh"), "--to", "builtin", "-o", str(out)]) == 2
+    assert main(["retarget", src, "--to", "builtin", "-o", str(tmp_path / "x.txt")]) == 2

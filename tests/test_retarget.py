@@ -287,7 +287,7 @@ def test_cmu_onto_other_skeletons(cmu, bandai, which):
     # foot sliding in body heights per second: not worse than the source's
     rep = retarget_report(cmu, res, guess_mapping(cmu, sk))
     assert rep.result_sliding_rel <= rep.source_sliding_rel
-    assert rep.mean_direction_error < 3.0 and rep.max_direction_error < 40.0
+    assert rep.mean_direction_error < 2.0 and rep.max_direction_error < 30.0
     print(f"CMU -> {which}: {rep}")
 
 

@@ -471,11 +471,17 @@ def _rest_corrections(
     side_a: list[str | None],
     esa: NDArray,
     esb: NDArray,
-) -> dict[int, NDArray]:
+) -> tuple[dict[int, NDArray], dict[int, int]]:
     """Per mapped source joint, the world rotation that turns the target's rest bone
     directions onto the source's: the primary bone exactly, the sideways direction (hip to
-    hip, shoulder to shoulder) as well as the shapes allow."""
+    hip, shoulder to shoulder) as well as the shapes allow.
+
+    Also the *driver* of each mapped source joint whose primary bone is turned by an unmapped
+    joint sitting at the same place (CMU's zero-length ``Spine1`` carries a ``Neck`` joint
+    that turns the upper chest up to ``Neck1``): the target takes that joint's rotation."""
     groups: dict[int, list] = {s: [] for s in pairs}
+    eps = _COINCIDENT * max(ska.height(), 1e-12)
+    drivers: dict[int, int] = {}
     for b in _bone_pairs(pairs, ska, skb, pa0, pb0):
         groups[b[0]].append(b)
     corr: dict[int, NDArray] = {}
@@ -490,6 +496,14 @@ def _rest_corrections(
         g = groups[s]
         if g:
             prim, sec = _primary(g, side_a)
+            between = _ancestors(ska, int(ska.parents[prim[1]]))
+            between = between[: between.index(s)] if s in between else []
+            if (
+                between
+                and between[0] not in pairs
+                and all(np.linalg.norm(pa0[k] - pa0[s]) <= eps for k in between)
+            ):
+                drivers[s] = between[0]
             u2 = v2 = None
             if sec is not None:
                 a, b = sec
@@ -502,7 +516,7 @@ def _rest_corrections(
             corr[s] = quat_between(eb - pb0[t], ea - pa0[s])
         else:
             corr[s] = np.array([1.0, 0.0, 0.0, 0.0])
-    return corr
+    return corr, drivers
 
 
 def _leg_length(body: _Body, pos: NDArray) -> float | None:
@@ -570,7 +584,7 @@ def retarget(
 
     # per-bone rest correction: target rest bone directions onto the source's
     body_a, body_b = _Body(ska), _Body(skb)
-    corr = _rest_corrections(pairs, ska, skb, pa0, pb0, body_a.side, esa, esb)
+    corr, drivers = _rest_corrections(pairs, ska, skb, pa0, pb0, body_a.side, esa, esb)
 
     # world transfer: W_b(f) = W_a(f) * W_a0^-1 * C * W_b0
     wa = world_rotations(ska, motion.rotations)  # (F, Ja, 4)
@@ -580,7 +594,8 @@ def retarget(
     for j in range(len(skb)):
         s = inv.get(j)
         if s is not None:
-            delta = quat_mul(wa[:, s], quat_conjugate(qa0[s]))
+            d = drivers.get(s, s)
+            delta = quat_mul(wa[:, d], quat_conjugate(qa0[d]))
             wb[:, j] = quat_mul(delta, quat_mul(corr[s], qb0[j]))
         elif skb.parents[j] >= 0:
             wb[:, j] = quat_mul(wb[:, skb.parents[j]], rest_local_b[j])

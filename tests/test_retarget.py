@@ -8,6 +8,8 @@ the naming conventions, and an A-pose rest made here by turning the built-in arm
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -15,7 +17,7 @@ from animkit.body import body_root
 from animkit.cli import main
 from animkit.contacts import find_feet, foot_contacts, foot_sliding
 from animkit.data import builtin_motion, humanoid_skeleton
-from animkit.errors import MotionError
+from animkit.errors import AnimkitWarning, MotionError
 from animkit.io import load
 from animkit.motion import Motion, Posture
 from animkit.retarget import guess_mapping, retarget, retarget_report
@@ -202,6 +204,38 @@ def test_guess_mapping_between_files(cmu, delfem, bandai):
     b = guess_mapping(cmu, bandai.skeleton)
     assert b["Hips"] == "Hips" and b["LeftLeg"] == "LowerLeg_L" and "joint_Root" not in b.values()
     assert b["LowerBack"] == "Spine" and b["Spine1"] == "Chest" and b["Neck1"] == "Neck"
+
+
+def test_guess_mapping_without_names(shared_data, cmu):
+    # the built-in humanoid with its names replaced: the hierarchy and rest pose alone
+    sk = humanoid_skeleton()
+    anon = sk.renamed({n: f"j{i}" for i, n in enumerate(sk.names)})
+    assert guess_mapping(anon, sk) == {f"j{i}": n for i, n in enumerate(sk.names)}
+    # CesiumMan's joints are node_N: legs node_3..6 and node_7..10, arms node_13..15 and
+    # node_16..18; its toes point to +X, so its left (up x forward) is -Z: node_7 and node_16
+    with warnings.catch_warnings():  # its skin weights are renormalised, said by a warning
+        warnings.simplefilter("ignore", AnimkitWarning)
+        cesium = load(shared_data / "gltf/khronos_via_delfem2/CesiumMan.glb")
+    m = guess_mapping(cmu, cesium)
+    expect = {
+        "Hips": "node_2",
+        "LeftUpLeg": "node_7",
+        "LeftLeg": "node_8",
+        "LeftFoot": "node_9",
+        "RightUpLeg": "node_3",
+        "RightFoot": "node_5",
+        "LeftArm": "node_16",
+        "LeftForeArm": "node_17",
+        "LeftHand": "node_18",
+        "RightArm": "node_13",
+        "RightHand": "node_15",
+    }
+    assert {k: m.get(k) for k in expect} == expect
+    # and the motion plays on the character's rest posture with the limbs' directions
+    res = retarget(cmu, cesium, pin_feet=False)
+    src = [("LeftUpLeg", "LeftLeg"), ("LeftLeg", "LeftFoot"), ("RightArm", "RightForeArm")]
+    dst = [("node_7", "node_8"), ("node_8", "node_9"), ("node_13", "node_14")]
+    assert _angles(cmu, src, res, dst).max() < 1e-3
 
 
 # ---------------------------------------------------------------------------- the oracle pair

@@ -71,8 +71,18 @@ def _strip_namespace(name: str) -> str:
     return re.split(r"[:|]", name)[-1]
 
 
+_RIG_PREFIXES = frozenset({"b", "bip", "bip01", "bip001", "def", "jnt", "j", "bn", "bone", "cc"})
+
+
 def _norm(name: str) -> str:
-    return re.sub(r"[^a-z0-9]", "", name.lower())
+    """Lower case without separators, rig prefixes (``Bip01``, ``b_``, ``DEF-``...) or
+    trailing numbers after a separator (``spine_01``, ``b_Hip_01``)."""
+    tokens = [t for t in re.split(r"[^A-Za-z0-9]+", name) if t]
+    while len(tokens) > 1 and tokens[0].lower() in _RIG_PREFIXES:
+        tokens = tokens[1:]
+    while len(tokens) > 1 and tokens[-1].isdigit():
+        tokens = tokens[:-1]
+    return "".join(tokens).lower()
 
 
 def _split_side(name: str, names: frozenset[str]) -> tuple[str, str | None]:
@@ -116,8 +126,9 @@ def _skeleton_of(obj: Any, arg: str) -> Skeleton:
 class _Body:
     """Roles of one skeleton's joints, found from names and the hierarchy."""
 
-    def __init__(self, sk: Skeleton) -> None:
+    def __init__(self, sk: Skeleton, positions: NDArray | None = None) -> None:
         self.sk = sk
+        self.pos = sk.rest_positions() if positions is None else np.asarray(positions)
         n = len(sk)
         names = frozenset(_strip_namespace(x) for x in sk.names)
         self.base: list[str] = []
@@ -172,18 +183,20 @@ class _Body:
             hands = self._named(s, frozenset({"wrist"})) or self._named(s, frozenset({"hand"}))
             if hands:
                 r[f"hand_{s}"] = min(hands, key=lambda j: (self.depth[j], j))
-        if "foot_l" not in r or "foot_r" not in r:
+        if any(f"{k}_{s}" not in r for k in ("foot", "hand") for s in ("l", "r")):
             self._topology_limbs()
         heads = [j for j in range(len(self.sk)) if self.side[j] is None and self.base[j] == "head"]
         if heads:
             r["head"] = min(heads, key=lambda j: (self.depth[j], j))
         # spine: the hips are the common ancestor of the thighs' feet and the head (or arms)
         upper = [r[k] for k in ("head", "hand_l", "hand_r") if k in r]
-        if "foot_l" in r and "foot_r" in r and upper:
+        if "hips" in r:
+            pass
+        elif "foot_l" in r and "foot_r" in r and upper:
             r["hips"] = self.lca([r["foot_l"], r["foot_r"], *upper])
         elif upper or "foot_l" in r:
             r["hips"] = body_root(self.sk)
-        if "hand_l" in r and "hand_r" in r:
+        if "hand_l" in r and "hand_r" in r and "chest" not in r:
             top = [r["hand_l"], r["hand_r"]] + ([r["head"]] if "head" in r else [])
             chest = self.lca(top)
             if "hips" in r and chest != r["hips"] and r["hips"] in self.ancestors(chest):
@@ -200,7 +213,9 @@ class _Body:
         chain = self.path(r["hips"], foot)[:-1]  # hips (excl.) .. above the foot
         self._assign(s, chain, ["thigh", "shin"])
         toes = self._named(s, _ROLE_NAMES["toe"], self.sk.descendants(foot))
-        if toes:
+        if f"toe_{s}" in r:
+            pass
+        elif toes:
             r[f"toe_{s}"] = min(toes, key=lambda j: (self.depth[j], j))
         elif self.children[foot]:
             r[f"toe_{s}"] = self.children[foot][0]
@@ -243,27 +258,80 @@ class _Body:
             named[role] = above[-1]
             last = above[-1]
         for role, j in named.items():
-            r[f"{role}_{s}"] = j
+            r.setdefault(f"{role}_{s}", j)
 
     def _topology_limbs(self) -> None:
-        """Feet and hands of a skeleton without side names: the two lowest leaves are the
-        feet's toe ends, the two leaves farthest out sideways the hands; +X is the left."""
-        sk = self.sk
-        pos = sk.rest_positions()
+        """Limbs of a skeleton whose names do not tell (``node_7``...), from its rest pose
+        (Y-up): the two lowest leaves end the legs, the two leaves farthest apart sideways
+        above the hips end the arms, the highest other leaf the head; the toes point forward
+        and the left is up x forward. In each limb the two longest consecutive links are the
+        thigh and shin (upper arm and forearm); the joint after them is the foot (hand).
+        Nothing is set unless the result looks like a biped."""
+        sk, pos = self.sk, self.pos
+        height = max(sk.height(), 1e-12)
         leaves = [j for j in range(len(sk)) if not self.children[j]]
-        if len(leaves) < 4:
+        if len(leaves) < 5:
             return
-        low = sorted(leaves, key=lambda j: pos[j, 1])[:2]
-        rest = [j for j in leaves if j not in low]
-        wide = sorted(rest, key=lambda j: -abs(pos[j, 0]))[:2]
-        for tip in low:
-            s = "l" if pos[tip, 0] > 0 else "r"
+        y = pos[:, 1]
+        feet = sorted(leaves, key=lambda j: (y[j], j))[:2]
+        lat = pos[feet[0]] - pos[feet[1]]
+        lat[1] = 0.0
+        if np.linalg.norm(lat) < 0.03 * height:
+            return
+        lat = _unit(lat)
+        low_hips = self.lca(feet)
+        above = [j for j in leaves if j not in feet and y[j] > y[low_hips]]
+        if len(above) < 3:
+            return
+        d = (pos[above] - pos[low_hips]) @ lat
+        hands = [above[int(np.argmax(d))], above[int(np.argmin(d))]]
+        if not d.max() > 0.0 > d.min():
+            return
+        head_tip = max((j for j in above if j not in hands), key=lambda j: (y[j], -j))
+        fwd = np.zeros(3)
+        for tip in feet:
             anc = self.ancestors(tip)
-            if len(anc) >= 4:
-                self.roles.setdefault(f"foot_{s}", anc[1])
-        for tip in wide:
-            s = "l" if pos[tip, 0] > 0 else "r"
-            self.roles.setdefault(f"hand_{s}", tip)
+            if len(anc) > 1:
+                fwd += pos[tip] - pos[anc[1]]
+        fwd[1] = 0.0
+        fwd -= np.dot(fwd, lat) * lat
+        if np.linalg.norm(fwd) < 1e-3 * height:
+            return
+        left = np.cross([0.0, 1.0, 0.0], _unit(fwd))
+        sides = {}
+        for pair, kind in ((feet, "leg"), (hands, "arm")):
+            a, b = pair
+            sides[kind] = (a, b) if np.dot(pos[a] - pos[b], left) > 0 else (b, a)
+        hips = self.lca([*feet, *hands])
+        chest = self.lca([*hands, head_tip])
+        if chest == hips or hips not in self.ancestors(chest) or y[chest] <= y[hips]:
+            return
+        found: dict[str, int] = {}
+        for kind, base, names in (
+            ("leg", hips, ("thigh", "shin", "foot", "toe")),
+            ("arm", chest, ("upper_arm", "forearm", "hand", None)),
+        ):
+            for s, tip in zip("lr", sides[kind], strict=True):
+                path = self.path(base, tip)
+                if len(path) < 3:
+                    return
+                seg = np.linalg.norm(np.diff(pos[path], axis=0), axis=-1)
+                k = int(np.argmax(seg[:-1] + seg[1:]))
+                if seg[k] + seg[k + 1] < 0.2 * height:
+                    return
+                for off, role in enumerate(names):
+                    if role is not None and k + off < len(path):
+                        found[f"{role}_{s}"] = path[k + off]
+                if kind == "arm" and k >= 1:
+                    found[f"clavicle_{s}"] = path[k - 1]
+        if y[found["foot_l"]] >= y[hips] or y[found["foot_r"]] >= y[hips]:
+            return
+        neck = self.path(chest, head_tip)
+        has_site = np.any(sk.end_site_parents == head_tip)
+        found["head"] = head_tip if has_site or len(neck) < 2 else neck[-2]
+        found["hips"], found["chest"] = hips, chest
+        for role, j in found.items():
+            self.roles.setdefault(role, j)
 
     def spine(self) -> list[int]:
         r = self.roles
@@ -293,6 +361,21 @@ def _match_chains(a: list[int], b: list[int]) -> list[tuple[int, int]]:
     return sorted(pairs)
 
 
+def _pose_positions(obj: Any) -> NDArray:
+    """``(J, 3)`` joint positions of the pose that stands for ``obj`` in the topology
+    fallback: a skeleton's rest, a posture, a character's rest posture, a motion's frame 0."""
+    if isinstance(obj, Skeleton):
+        return obj.rest_positions()
+    if isinstance(obj, Posture):
+        return obj.joint_positions()
+    rest = getattr(obj, "rest_posture", None)
+    if isinstance(rest, Posture):
+        return rest.joint_positions()
+    if isinstance(obj, Motion) and obj.num_frames:
+        return obj.posture(0).joint_positions()
+    return _skeleton_of(obj, "object").rest_positions()
+
+
 def guess_mapping(src: Any, dst: Any) -> dict[str, str]:
     """Source joint name -> target joint name for two humanoid skeletons.
 
@@ -304,7 +387,7 @@ def guess_mapping(src: Any, dst: Any) -> dict[str, str]:
         The mapping, in source joint order. Joints without a counterpart are left out.
     """
     ska, skb = _skeleton_of(src, "src"), _skeleton_of(dst, "dst")
-    a, b = _Body(ska), _Body(skb)
+    a, b = _Body(ska, _pose_positions(src)), _Body(skb, _pose_positions(dst))
     pairs: dict[int, int] = {}
     used: set[int] = set()
 
@@ -569,7 +652,7 @@ def retarget(
     rest_b = _rest_posture(target)
     ska, skb = motion.skeleton, rest_b.skeleton
     if mapping is None:
-        mapping = guess_mapping(ska, skb)
+        mapping = guess_mapping(motion, rest_b)
         if not mapping:
             raise MotionError("mapping: no joints of the two skeletons could be matched")
     pairs = _check_mapping(mapping, ska, skb)
@@ -583,7 +666,7 @@ def retarget(
     esb = _end_sites_world(rest_b)
 
     # per-bone rest correction: target rest bone directions onto the source's
-    body_a, body_b = _Body(ska), _Body(skb)
+    body_a = _Body(ska, _pose_positions(motion))
     corr, drivers = _rest_corrections(pairs, ska, skb, pa0, pb0, body_a.side, esa, esb)
 
     # world transfer: W_b(f) = W_a(f) * W_a0^-1 * C * W_b0
@@ -604,6 +687,7 @@ def retarget(
     rot_b = local_rotations(skb, wb)
 
     # the body's path, scaled by the leg lengths
+    body_b = _Body(skb, pb0)
     la, lb = _leg_length(body_a, pa0), _leg_length(body_b, pb0)
     if la and lb:
         scale = lb / la
@@ -862,7 +946,7 @@ def retarget_report(
         raise MotionError(f"result: has {result.num_frames} frames, the source {source.num_frames}")
     ska, skb = source.skeleton, result.skeleton
     if mapping is None:
-        mapping = guess_mapping(ska, skb)
+        mapping = guess_mapping(source, result)
     pairs = _check_mapping(mapping, ska, skb)
     pa, pb = source.joint_positions(), result.joint_positions()
     bones = _report_bones(pairs, ska, skb)

@@ -259,7 +259,7 @@ def test_cmu_onto_delfem2_matches_its_own_motion(cmu, delfem):
     legs = [k for k, (p, _) in enumerate(bones) if "Leg" in p or "Foot" in p]
     rest = [k for k in range(len(bones)) if k not in legs]
     assert ang[:, rest].max() < 1e-3
-    assert ang[:, legs].mean() < 1.0 and np.percentile(ang[:, legs], 99) < 8.0
+    assert ang[:, legs].mean() < 1.5 and np.percentile(ang[:, legs], 99) < 12.0
     feet = find_feet(cmu.skeleton)
     c = foot_contacts(cmu, feet)
     src = foot_sliding(cmu, c, feet)
@@ -291,6 +291,14 @@ def test_cmu_onto_other_skeletons(cmu, bandai, which):
     ang = _angles(cmu, CMU_LIMBS, res, limbs)
     assert ang[:, 4:].max() < 1e-3  # arms and head: untouched by the leg IK
     assert ang[:, :4].mean() < 3.0
+    # pinning adds no pops: the feet's largest step and change of step between frames (after
+    # the inserted T-pose) stay those of the plain transfer
+    ft = find_feet(sk)
+    pp, pr = plain.joint_positions()[1:, ft], res.joint_positions()[1:, ft]
+    for k in (1, 2):
+        jump_p = np.linalg.norm(np.diff(pp, k, axis=0), axis=-1).max()
+        jump_r = np.linalg.norm(np.diff(pr, k, axis=0), axis=-1).max()
+        assert jump_r <= 1.1 * jump_p, (k, jump_r, jump_p)
     # the body: scaled by the leg lengths, in the target's units; it faces the same way
     ratio = _leg(sk, *legs) / _leg(cmu.skeleton, "LeftLeg", "LeftFoot")
     pa = cmu.joint_positions()[:, cmu.skeleton.index("Hips")]

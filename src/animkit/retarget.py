@@ -855,10 +855,21 @@ def _pin_feet(result: Motion, feet: _Feet, wb: NDArray) -> Motion:
         for a, b in _intervals(c_f):
             off[a:b] = pos[a:b, fb].mean(axis=0) - pos[a:b, fb]
         if tb is not None and c_t is not None:
-            for a, b in _intervals(c_t):
-                pin = pos[a:b, tb].mean(axis=0)
-                only = ~c_f[a:b]
-                off[a:b][only] = (pin - pos[a:b, tb])[only]
+            # heel up, toe down: the toe stays where the pinned foot left it or where it
+            # will be when the heel comes down (between two such, it moves from the one to
+            # the other), else at its mean over the interval
+            nf = len(result)
+            for a, b in _intervals(c_t & ~c_f):
+                before = pos[a - 1, tb] + off[a - 1] if a > 0 and c_f[a - 1] else None
+                after = pos[b, tb] + off[b] if b < nf and c_f[b] else None
+                if before is not None and after is not None:
+                    u = _smooth((np.arange(a, b) - a + 1.0) / (b - a + 1.0))[:, None]
+                    pin = before * (1.0 - u) + after * u
+                elif before is not None or after is not None:
+                    pin = before if before is not None else after
+                else:
+                    pin = pos[a:b, tb].mean(axis=0)
+                off[a:b] = pin - pos[a:b, tb]
             active |= c_t
         full, used = _spread(off, active, blend)
         tg = np.where(used[:, None], pos[:, fb] + full, np.nan)

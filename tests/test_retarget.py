@@ -312,7 +312,8 @@ def test_cmu_onto_other_skeletons(cmu, bandai, which):
     turn = np.degrees(np.arccos(np.clip(np.sum(side_a * side_b, -1), -1, 1)))
     assert np.median(turn) < 5.0
     # feet on the floor: over the source's contacts the lowest point of the planted foot
-    # (ankle, toe joint, toe tip) is at y = 0, and it does not sink far below
+    # (ankle, toe joint, toe tip) rests at y = 0 (10th percentile: frames flagged planted
+    # include feet landing or lifting), and it does not sink far below
     feet = find_feet(cmu.skeleton)
     c = foot_contacts(cmu, feet)
     names = guess_mapping(cmu, sk)
@@ -325,7 +326,8 @@ def test_cmu_onto_other_skeletons(cmu, bandai, which):
         lows.append(y[c[:, k] | c[:, k + 1]])
     low = np.concatenate(lows)
     leg = _leg(sk, *legs)
-    assert abs(np.median(low)) < 0.005 * leg and np.percentile(low, 5) > -0.05 * leg
+    assert abs(np.percentile(low, 10)) < 0.005 * leg and 0 < np.median(low) < 0.05 * leg
+    assert np.percentile(low, 1) > -0.03 * leg
     # foot sliding in body heights per second: not worse than the source's
     rep = retarget_report(cmu, res, guess_mapping(cmu, sk))
     assert rep.result_sliding_rel <= rep.source_sliding_rel
@@ -338,6 +340,17 @@ def _hip_vector(m: Motion, left: str, right: str) -> np.ndarray:
     v = p[:, m.skeleton.index(left)] - p[:, m.skeleton.index(right)]
     v[:, 1] = 0.0
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def test_onto_its_own_skeleton_is_the_identity():
+    walk = builtin_motion("walk", 30)
+    res = retarget(walk, walk.skeleton, pin_feet=False)
+    dot = np.abs(np.sum(res.rotations * walk.rotations, axis=-1))
+    assert np.degrees(2 * np.arccos(np.clip(dot, -1, 1))).max() < 1e-5
+    d = res.root_positions - walk.root_positions
+    np.testing.assert_allclose(d[:, [0, 2]], 0.0, atol=1e-12)
+    np.testing.assert_allclose(d[:, 1], d[0, 1], atol=1e-12)  # at most a constant floor shift
+    assert abs(d[0, 1]) < 0.01  # the walk's own floor is y = 0
 
 
 # ---------------------------------------------------------------------------- rest poses
@@ -435,5 +448,12 @@ def test_cli_retarget(shared_data, tmp_path, capsys):
     assert main(["retarget", src, "--to", "builtin", "-o", str(out), "--map", "Nope=pelvis"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "'Nope'" in err and "Traceback" not in err
+    # a Z-up file in decimetres: --up and --scale convert the input first; the result stands
+    zombie = str(shared_data / "bvh/makehuman/zombieWalk1.bvh")
+    args = ["retarget", zombie, "--up", "z", "--scale", "0.1", "--to", "builtin", "-o", str(out)]
+    assert main(args) == 0
+    up = load(out).joint_positions()
+    sk = humanoid_skeleton()
+    assert np.all(up[:, sk.index("head"), 1] > up[:, sk.index("pelvis"), 1] + 0.3)
     assert main(["retarget", str(tmp_path / "missing.bvh"), "--to", "builtin", "-o", str(out)]) == 2
     assert main(["retarget", src, "--to", "builtin", "-o", str(tmp_path / "x.txt")]) == 2

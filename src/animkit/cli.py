@@ -427,7 +427,7 @@ def cmd_retarget(args: argparse.Namespace) -> int:
     if ext not in (".bvh", ".glb", ".gltf"):
         raise _UsageError(f"-o: retarget writes .bvh, .glb or .gltf, not {ext or 'no extension'}")
     collected: list[str] = []
-    motion = _as_motion(_load(args.input, args, collected), args)
+    motion = _convert_options(_as_motion(_load(args.input, args, collected), args), args)
     target = _retarget_target(args.to, args, collected)
     mapping = guess_mapping(motion.skeleton, target)
     if args.map:
@@ -573,6 +573,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-pin", action="store_true", help="do not pin the feet over the source's contacts"
     )
     add_read_options(sp)
+    add_transform_options(sp)  # for IN: e.g. --up z for MakeHuman's Z-up files
     sp.set_defaults(func=cmd_retarget)
 
     sp = sub.add_parser(

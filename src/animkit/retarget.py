@@ -232,12 +232,11 @@ class _Body:
         named: dict[str, int] = {}
         for role in roles[::-1]:  # bottom first: forearm before upper arm before clavicle
             words = _ROLE_NAMES[role]
-            if role == "upper_arm" and any(
-                self.base[j] in {"clavicle", "collar", "collarbone"} for j in free
-            ):
-                words = words  # "shoulder" is the upper arm when a collar exists
-            elif role == "upper_arm":
-                words = words - {"shoulder"} if any(self.base[j] == "arm" for j in free) else words
+            # "shoulder" is the upper arm (mocapbank's LeftCollar/LeftShoulder, or a plain
+            # Shoulder/Elbow/Wrist arm) unless an "arm" joint is the upper arm (CMU, Mixamo)
+            collar = any(self.base[j] in {"clavicle", "collar", "collarbone"} for j in free)
+            if role == "upper_arm" and not collar and any(self.base[j] == "arm" for j in free):
+                words = words - {"shoulder"}
             hits = [j for j in free if self.base[j] in words]
             if role == "clavicle" and not hits:
                 continue
@@ -643,7 +642,10 @@ def retarget(
             joints mapped.
     """
     if not isinstance(motion, Motion):
-        raise MotionError(f"motion: expected an animkit.Motion, got {type(motion).__name__}")
+        hint = ""
+        if hasattr(motion, "to_motion"):
+            hint = " (sample a KeyframeMotion with .to_motion(fps))"
+        raise MotionError(f"motion: expected an animkit.Motion, got {type(motion).__name__}{hint}")
     for what, arr in (("rotations", motion.rotations), ("root_positions", motion.root_positions)):
         if not np.all(np.isfinite(arr)):
             raise MotionError(f"motion.{what}: contains NaN or infinite values")
@@ -698,7 +700,7 @@ def retarget(
         hips_a = min(pairs, key=lambda i: (len(_ancestors(ska, i)), i))
     hips_b = pairs[hips_a]
     fa = forward_kinematics_arrays(
-        ska, motion.rotations, motion.root_positions, motion.translations, None
+        ska, motion.rotations, motion.root_positions, motion.translations, motion.scales
     )
     path = fa.positions[:, hips_a] * scale  # (F, 3) where the target's hips go
     trans_b = rest_b.local_translations()
@@ -761,9 +763,10 @@ class _Feet:
 
 
 def _floor_height(result: Motion, feet: _Feet) -> float:
-    """The median height of the target feet's lowest point (joints and end sites below the
-    ankle) over the source's contact frames: where the target's floor is (0 without
-    contacts)."""
+    """Where the target's floor is: the 10th percentile over the source's contact frames of
+    the height of the planted foot's lowest point (joints and end sites from the ankle
+    down; a low percentile, as frames flagged planted include a foot just landing or about
+    to lift); 0 without contacts."""
     sk = result.skeleton
     pos = result.joint_positions()
     es = result.end_site_positions() if sk.num_end_sites else np.zeros((len(result), 0, 3))
@@ -775,7 +778,7 @@ def _floor_height(result: Motion, feet: _Feet) -> float:
         planted = c_f if c_t is None else (c_f | c_t)
         lows.append(y[planted])
     low = np.concatenate(lows) if lows else np.zeros(0)
-    return float(np.median(low)) if low.size else 0.0
+    return float(np.percentile(low, 10)) if low.size else 0.0
 
 
 def _ancestors(sk: Skeleton, j: int) -> list[int]:

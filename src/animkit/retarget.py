@@ -3,21 +3,24 @@
 * :func:`guess_mapping`: source joint name -> target joint name for the common naming
   conventions (CMU BVH and ASF, Mixamo, Bandai Namco, MakeHuman, the built-in humanoid,
   cgspeed/delfem2, ...). Names are normalised (namespace prefixes such as ``mixamorig:``,
-  case, separators, side markers ``Left``/``Right``/``L``/``R``/``_l``/``_r``), the limbs and
-  the spine are found from the hierarchy (hips = the common ancestor of the thighs and the
-  spine, chest = the common ancestor of the arms and the head) and each limb joint gets a
-  canonical role (clavicle, upper arm, forearm, hand, thigh, shin, foot, toe per side) by name,
-  else by its place in the chain. Spine and neck chains of different lengths are matched end
-  to end. Joints left over with the same normalised name are paired too.
+  case, separators, rig prefixes such as ``Bip01``, side markers
+  ``Left``/``Right``/``L``/``R``/``_l``/``_r``); feet, hands and head are found by name, the
+  hips as the common ancestor of the feet and the head and hands, the chest as that of the
+  hands and the head; each limb joint gets a canonical role (clavicle, upper arm, forearm,
+  hand, thigh, shin, foot, toe per side) by name, else by its place in the chain. Without
+  telling names (``node_7``) the limbs come from the hierarchy and the rest pose. Spine and
+  neck chains of different lengths are matched end to end. Joints left over with the same
+  normalised name are paired too.
 * :func:`retarget`: world-space rotation transfer relative to each rest pose. For each mapped
   pair the target's world orientation is the source's world change since its rest pose
   applied to the target's rest orientation, after a per-bone *rest correction*: the rotation
   that turns the target's rest bone directions onto the source's (so an A-pose target follows
   a T-pose source). Unmapped target joints keep their rest rotation. The body's path is scaled
-  by the ratio of leg lengths (which also converts units), the facing comes with the hips'
-  rotation, and the source's foot contacts are kept: the target's feet are pinned over each
-  contact with analytic two-bone leg IK (:func:`animkit.ik.solve_motion`), the correction
-  blended in and out over :data:`BLEND_SECONDS`.
+  by the ratio of leg lengths (which also converts units) and set on the floor (y = 0), the
+  facing comes with the hips' rotation, and the source's foot contacts are kept: the
+  target's feet are pinned over each contact with analytic two-bone leg IK
+  (:func:`animkit.ik.solve_motion`), the correction blended in and out over
+  :data:`BLEND_SECONDS`.
 * :func:`retarget_report`: the self-check: bone-direction error (degrees) of the mapped bones
   and the foot sliding of source and result.
 """
@@ -185,7 +188,9 @@ class _Body:
                 r[f"hand_{s}"] = min(hands, key=lambda j: (self.depth[j], j))
         if any(f"{k}_{s}" not in r for k in ("foot", "hand") for s in ("l", "r")):
             self._topology_limbs()
-        heads = [j for j in range(len(self.sk)) if self.side[j] is None and self.base[j] == "head"]
+        heads = [
+            j for j in range(len(self.sk)) if self.side[j] is None and self.base[j] in _HEAD_NAMES
+        ]
         if heads:
             r["head"] = min(heads, key=lambda j: (self.depth[j], j))
         # spine: the hips are the common ancestor of the thighs' feet and the head (or arms)
@@ -380,10 +385,16 @@ def guess_mapping(src: Any, dst: Any) -> dict[str, str]:
 
     Args:
         src, dst: each a :class:`Skeleton`, :class:`Motion`, :class:`Posture` or
-            :class:`~animkit.Character` (its skeleton is used).
+            :class:`~animkit.Character`: its skeleton's names and hierarchy, and for
+            skeletons without telling names its pose (a Skeleton's rest, a Posture, a
+            Character's rest posture, a Motion's frame 0; Y-up).
 
     Returns:
-        The mapping, in source joint order. Joints without a counterpart are left out.
+        The mapping, in source joint order. Joints without a counterpart are left out (an
+        empty dict when nothing matches).
+
+    Raises:
+        MotionError: ``src`` or ``dst`` has no skeleton.
     """
     ska, skb = _skeleton_of(src, "src"), _skeleton_of(dst, "dst")
     a, b = _Body(ska, _pose_positions(src)), _Body(skb, _pose_positions(dst))
@@ -626,7 +637,8 @@ def retarget(
         motion: the source motion.
         target: a :class:`Skeleton` (rest pose: identity rotations), a
             :class:`~animkit.Character` (its rest posture) or a :class:`Posture` giving the
-            target's rest pose (e.g. an A-pose).
+            target's rest pose (e.g. an A-pose); a :class:`Motion` stands for its skeleton.
+            Both are Y-up (convert Z-up files first, :func:`animkit.editing.convert`).
         mapping: source joint name -> target joint name (default :func:`guess_mapping`).
         pin_feet: keep the source's foot contacts with leg IK (``False``: the plain rotation
             transfer, whose bone directions follow the source's exactly).
@@ -634,8 +646,9 @@ def retarget(
     Returns:
         A :class:`Motion` of the target skeleton at the source's frame time, in the target's
         units: world rotations transferred relative to the rest poses (with the per-bone rest
-        correction), the body's path scaled by the leg-length ratio, feet pinned over the
-        source's foot contacts.
+        correction), the body's path scaled by the leg-length ratio and on the floor, feet
+        pinned over the source's foot contacts. Joint limits and hinges of the target are
+        not enforced (the source's rotations are kept as they are).
 
     Raises:
         MotionError: not a motion, non-finite values, a mapping naming unknown joints, or no

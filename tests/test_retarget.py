@@ -250,8 +250,8 @@ def test_cmu_onto_delfem2_matches_its_own_motion(cmu, delfem):
     assert ang.max() < 1e-3
     # the path: scaled by the leg-length ratio computed from the offsets
     ratio = _leg(sk, "LeftLeg", "LeftFoot") / _leg(cmu.skeleton, "LeftLeg", "LeftFoot")
-    dx = plain.root_positions[:, [0, 2]] - plain.root_positions[0, [0, 2]]
-    dx_own = delfem.root_positions[:, [0, 2]] - delfem.root_positions[0, [0, 2]]
+    dx = plain.root_positions - plain.root_positions[0]
+    dx_own = delfem.root_positions - delfem.root_positions[0]
     np.testing.assert_allclose(dx, dx_own * ratio, atol=1e-6 * sk.height())
     # feet pinned: the legs move, everything else stays; sliding drops
     pinned = retarget(cmu, sk)
@@ -303,9 +303,7 @@ def test_cmu_onto_other_skeletons(cmu, bandai, which):
     ratio = _leg(sk, *legs) / _leg(cmu.skeleton, "LeftLeg", "LeftFoot")
     pa = cmu.joint_positions()[:, cmu.skeleton.index("Hips")]
     pb = res.joint_positions()[:, sk.index(hips)]
-    np.testing.assert_allclose(
-        pb[:, [0, 2]] - pb[0, [0, 2]], (pa[:, [0, 2]] - pa[0, [0, 2]]) * ratio, atol=1e-6
-    )
+    np.testing.assert_allclose(pb - pb[0], (pa - pa[0]) * ratio, atol=1e-6)  # up and across
     assert body_root(res) == sk.index(hips)  # Bandai: joint_Root stays, Hips carries the body
     side_a = _hip_vector(cmu, "LeftUpLeg", "RightUpLeg")
     side_b = _hip_vector(res, *[a for a, _ in limbs[0:3:2]])

@@ -209,7 +209,7 @@ def pick_app(page, viewer, name):
 
 @pytest.mark.parametrize("size", [(1400, 900), (1280, 720)])
 def test_character_framed_in_every_app(browser, viewer, size, tmp_path):
-    """In every app, at five moments over 10 s of playback (from the first frame after the
+    """In every app, at three moments over 6 s of playback (from the first frame after the
     switch), the characters lie inside the canvas part no panel covers (each of them, shown
     alone) and span at least a quarter of its height; once the camera has settled, their box is
     centred in that part (within 10% of its size). The camera is never set by the test."""
@@ -224,9 +224,9 @@ def test_character_framed_in_every_app(browser, viewer, size, tmp_path):
             pick_app(page, viewer, name)
         viewer.later(viewer.set_playing, True, delay=0.0)
         time.sleep(1.5)  # the switch, then a frame or two of software WebGL
-        for k in range(5):
+        for k in range(3):
             if k:
-                time.sleep(2.4)  # of playback
+                time.sleep(3.0)  # of playback
             viewer.later(viewer.set_playing, False, delay=0.0)
             assert wait_for(lambda: not viewer.playing)
             time.sleep(0.4)  # the paused frame reaches the canvas

@@ -525,3 +525,99 @@ def test_cleanup_bad_input():
         cleanup_foot_skate(load_default().motions["walk"])
     with pytest.raises(MotionError, match="same skeleton and length"):
         foot_skate_report(m, m[:10])
+
+
+# ------------------------------------------------------------------ review fixes: Z-up, bounds
+
+from animkit.editing import convert, transform, up_axis_matrix  # noqa: E402
+from animkit.up_axis import detect_up  # noqa: E402
+
+
+def _brute_sliding_up(m, c, feet, up):
+    """As :func:`_brute_sliding` with the horizontal plane taken across axis ``up`` (0-2)."""
+    p = m.joint_positions()
+    hor = [a for a in range(3) if a != up]
+    total, n = 0.0, 0
+    for k, j in enumerate(feet):
+        for f in range(m.num_frames - 1):
+            if c[f, k] and c[f + 1, k]:
+                d = p[f + 1, j] - p[f, j]
+                total += np.hypot(d[hor[0]], d[hor[1]]) / m.frame_time
+                n += 1
+    return total / n if n else float("nan")
+
+
+def test_cleanup_z_up_makehuman_zombie(shared_data):
+    m = animkit.load(shared_data / "bvh/makehuman/zombieWalk1.bvh")
+    assert detect_up(m) == "z"
+    sk = m.skeleton
+    feet = find_feet(sk, m)
+    # the oracle's contacts: found on the file turned Y-up by the editing module
+    c = foot_contacts(convert(m, up="z"))
+    names = [sk.names[j] for j in feet]
+    for side in ("_L", "_R"):  # both feet touch the ground in this walk
+        assert any(c[:, k].sum() >= 3 for k, n in enumerate(names) if n.endswith(side))
+    out = cleanup_foot_skate(m)
+    # sliding across the file's ground plane (X, Y of the Z-up data), by loops
+    before = _brute_sliding_up(m, c, feet, 2)
+    after = _brute_sliding_up(out, c, feet, 2)
+    assert after <= 0.3 * before, (before, after)
+    # the result stays in the file's own axes: same skeleton, head above the hips along +Z
+    assert np.array_equal(out.skeleton.offsets, sk.offsets)
+    p = out.joint_positions()
+    assert np.all(p[:, sk.index("Head"), 2] > p[:, sk.index("Root"), 2] + 0.3 * np.ptp(p[..., 2]))
+    assert detect_up(out) == "z"
+    # the report measures in Y-up too, with contacts on every foot column that has them
+    r = foot_skate_report(m, out, c)
+    assert r.sliding_before == pytest.approx(before, rel=1e-9)
+    assert r.sliding_drop >= 0.7
+    assert dict(zip(r.feet, r.contact_frames, strict=True)) == {
+        n: int(c[:, k].sum()) for k, n in enumerate(names)
+    }
+
+
+def test_cleanup_z_up_equals_y_up_cleanup_turned():
+    walk = builtin_motion("walk", 30)
+    mat = up_axis_matrix("z").T  # Y-up -> Z-up
+    zwalk = transform(walk, mat)
+    assert detect_up(zwalk) == "z"
+    c = foot_contacts(walk)
+    ref = transform(cleanup_foot_skate(walk, c), mat)  # oracle: clean in Y-up, then turn
+    out = cleanup_foot_skate(zwalk, c)
+    assert np.allclose(out.joint_positions(), ref.joint_positions(), atol=1e-9)
+    feet = find_feet(walk.skeleton, walk)
+    c = np.zeros((walk.num_frames, len(feet)), dtype=bool)
+    c[30:40, 0] = True
+    out = cleanup_foot_skate(zwalk, c)
+    # frames the cleanup does not touch come back bit for bit (an exact change of axes)
+    far = np.r_[0:15, 55 : walk.num_frames]
+    assert np.array_equal(out.rotations[far], zwalk.rotations[far])
+    assert np.array_equal(out.root_positions[far], zwalk.root_positions[far])
+    assert out.skeleton is zwalk.skeleton
+
+
+def test_foot_skate_report_without_contacts():
+    m = builtin_motion("walk", 30)
+    c = np.zeros((m.num_frames, len(find_feet(m.skeleton, m))), dtype=bool)
+    out = cleanup_foot_skate(m, c)
+    r = foot_skate_report(m, out, c)
+    assert np.isnan(r.sliding_before) and np.isnan(r.sliding_drop)
+    assert r.contact_frames == (0, 0, 0, 0)
+    text = str(r)
+    assert "no foot contacts" in text and "100" not in text and "nan%" not in text
+
+
+def test_cleanup_blend_and_time_warp_duration_bounds():
+    m = builtin_motion("walk", 30)
+    c = foot_contacts(m)
+    for bad in (1e300, float("inf"), m.duration + 1.0):
+        with pytest.raises(MotionError, match="blend"):
+            cleanup_foot_skate(m, c, blend=bad)
+    cleanup_foot_skate(m[:2], c[:2])  # the default blend is fine on a short motion
+    punch = builtin_motion("punch", 30)
+    t = time.perf_counter()
+    with pytest.raises(MotionError, match=r"duration.*frames"):
+        time_warp(punch, lambda s: np.minimum(s, 1.0), duration=1e9)
+    with pytest.raises(MotionError, match=r"times \(knots\).*frames"):
+        time_warp(punch, [(0.0, 0.0), (1e9, 1.0)])
+    assert time.perf_counter() - t < 1.0

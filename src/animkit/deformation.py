@@ -54,6 +54,22 @@ __all__ = [
 #: files to a few digits
 _TIME_TOL = 1e-9
 
+#: most output frames :func:`time_warp` makes from a duration or knots (over 9 hours at 30
+#: fps; about 1 GB of rotations for a 30-joint skeleton)
+MAX_OUTPUT_FRAMES = 1_000_000
+
+
+def _output_times(length: float, dt: float, what: str) -> NDArray[np.float64]:
+    """Output frame times ``0, dt, ...`` up to ``length`` seconds, at most
+    :data:`MAX_OUTPUT_FRAMES` of them."""
+    n = float(np.floor(length / dt + 1e-9)) + 1
+    if not n <= MAX_OUTPUT_FRAMES:
+        raise MotionError(
+            f"{what} = {length:g} s would make {n:.4g} output frames at {1 / dt:g} fps, more "
+            f"than the {MAX_OUTPUT_FRAMES} allowed"
+        )
+    return np.arange(int(n)) * dt
+
 
 # ------------------------------------------------------------------------------------------
 # checks
@@ -369,6 +385,8 @@ def time_warp(
               the curve is monotone wherever the knots are. The output spans 0 to the last
               output knot.
         duration: output length in seconds for a callable (default: the motion's duration).
+            A duration or last knot giving more than :data:`MAX_OUTPUT_FRAMES` output frames
+            is refused.
 
     Returns:
         A :class:`~animkit.Motion` with the same frame time whose frame ``i`` is the motion
@@ -387,7 +405,7 @@ def time_warp(
         d = end if duration is None else _number(duration, "duration")
         if d < 0:
             raise MotionError(f"duration must not be negative, got {d}")
-        out_t = np.arange(int(np.floor(d / dt + 1e-9)) + 1) * dt
+        out_t = _output_times(d, dt, "duration")
         try:
             src = np.asarray(times(out_t), dtype=np.float64)
             if src.shape != out_t.shape:
@@ -461,7 +479,7 @@ def _knot_times(knots: NDArray, dt: float) -> NDArray[np.float64]:
         raise MotionError("times (knots): output times must increase")
     if np.any(np.diff(ts) < 0):
         raise MotionError("times (knots): source times must not decrease (a monotone time warp)")
-    out_t = np.arange(int(np.floor(to[-1] / dt + 1e-9)) + 1) * dt
+    out_t = _output_times(float(to[-1]), dt, "times (knots): the last output time")
     return np.asarray(PchipInterpolator(to, ts, extrapolate=False)(np.clip(out_t, 0, to[-1])))
 
 
@@ -479,6 +497,47 @@ POLE_BIAS = 0.05
 def _unit(v: NDArray) -> NDArray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return v / np.where(n > 1e-300, n, 1.0)
+
+
+def _signed_permutation(mat: NDArray) -> tuple[NDArray, NDArray]:
+    """``(perm (3,), sign (3,))`` with ``mat @ v == sign * v[perm]`` for an axis-permuting
+    rotation (every :func:`animkit.editing.up_axis_matrix`)."""
+    perm = np.argmax(np.abs(mat), axis=1)
+    return perm, mat[np.arange(3), perm]
+
+
+def _change_axes(m: Motion, mat: NDArray, skeleton: Any = None) -> Motion:
+    """``m`` in the axes turned by the axis-permuting rotation ``mat`` (3, 3), as
+    :func:`animkit.editing.transform` does it but exactly: positions and the vector parts of
+    the quaternions are only reordered and negated (``(w, v) -> (w, mat v)``), so turning back
+    with ``mat.T`` restores every number bit for bit. ``skeleton`` (default
+    ``m.skeleton.transformed(mat)``) is the result's skeleton."""
+    perm, sign = _signed_permutation(mat)
+    rot = np.array(m.rotations)
+    rot[..., 1:] = m.rotations[..., 1 + perm] * sign
+    tr = None if m.translations is None else m.translations[..., perm] * sign
+    sc = None if m.scales is None else np.ascontiguousarray(m.scales[..., perm])
+    return Motion._from_owned(
+        m.skeleton.transformed(mat) if skeleton is None else skeleton,
+        rot,
+        np.ascontiguousarray(m.root_positions[..., perm] * sign),
+        m.frame_time,
+        translations=None if tr is None else np.ascontiguousarray(tr),
+        scales=sc,
+        name=m.name,
+    )
+
+
+def _up_matrix(m: Motion) -> NDArray | None:
+    """The rotation taking ``m``'s up axis (:func:`animkit.up_axis.detect_up`) to +Y, or
+    ``None`` for a Y-up motion or when the body does not say (then Y is trusted)."""
+    from .editing import up_axis_matrix
+    from .up_axis import detect_up
+
+    up = detect_up(m)
+    if up is None or up == "y":
+        return None
+    return up_axis_matrix(up)
 
 
 def _contact_columns(m: Motion, contacts: Any, feet: Any) -> tuple[NDArray, NDArray]:
@@ -627,10 +686,14 @@ def cleanup_foot_skate(
     """Remove foot skating (Kovar, Schreiner and Gleicher 2002).
 
     Args:
-        motion: the motion (Y-up).
+        motion: the motion, in any up axis: :func:`animkit.up_axis.detect_up` decides (``None``,
+            an unclear body, is taken as Y-up). A motion that is not Y-up (a MakeHuman Z-up
+            export) is turned Y-up for the cleanup and turned back exactly (an axis
+            permutation), so the result is in the input's own axes and on its skeleton.
         contacts: ``(F, n)`` booleans, which feet are planted per frame, one column per joint of
             ``feet`` (default :func:`animkit.contacts.foot_contacts`).
-        blend: seconds over which the corrections blend in before and out after each contact.
+        blend: seconds over which the corrections blend in before and out after each contact
+            (finite, >= 0, at most the motion's duration or 0.1 s, whichever is longer).
         feet: the joints of the contact columns (default :func:`animkit.contacts.find_feet`:
             per side the ankle and the toe).
         reach: fraction of a leg's length (hip -> knee -> ankle) the pinned ankle may be from
@@ -660,19 +723,34 @@ def cleanup_foot_skate(
     Raises:
         MotionError: contacts of the wrong shape or type, unknown feet, a bad ``blend``.
     """
+    m = _check_motion(motion)
+    b = _number(blend, "blend")
+    if b < 0:
+        raise MotionError(f"blend must not be negative, got {b}")
+    limit = max(m.duration, 0.1)
+    if b > limit:
+        raise MotionError(
+            f"blend = {b:g} s is longer than the motion ({m.duration:g} s); use at most {limit:g} s"
+        )
+    r = _number(reach, "reach")
+    if not 0 < r <= 1:
+        raise MotionError(f"reach must be within (0, 1], got {r}")
+    mat = _up_matrix(m)
+    y = m if mat is None else _change_axes(m, mat)
+    idx, c = _contact_columns(y, contacts, feet)  # contacts found in Y-up
+    out = _cleanup_y_up(y, idx, c, b, r, iterations)
+    return out if mat is None else _change_axes(out, mat.T, m.skeleton)
+
+
+def _cleanup_y_up(
+    m: Motion, idx: NDArray, c: NDArray, b: float, r: float, iterations: int
+) -> Motion:
+    """:func:`cleanup_foot_skate` of a Y-up motion, arguments checked."""
     from .body import body_root
     from .ik import solve_motion
     from .kinematics import world_rotations
     from .trajectory import facing_directions
 
-    m = _check_motion(motion)
-    b = _number(blend, "blend")
-    if b < 0:
-        raise MotionError(f"blend must not be negative, got {b}")
-    r = _number(reach, "reach")
-    if not 0 < r <= 1:
-        raise MotionError(f"reach must be within (0, 1], got {r}")
-    idx, c = _contact_columns(m, contacts, feet)
     legs = _legs(m, idx)
     sk = m.skeleton
     par = sk.parents
@@ -797,6 +875,12 @@ class FootSkateReport:
         max_accel_before, max_accel_after: largest second difference of any joint's position
             per frame (a pop shows here first).
         body_height: the body's height (for relative bounds).
+        feet: names of the contact columns' joints.
+        contact_frames: per foot column, how many frames it is in contact (a foot with 0 had
+            nothing to clean; with no contacts at all the sliding figures are ``nan``).
+
+    Motions that are not Y-up (:func:`animkit.up_axis.detect_up` of ``before``) are measured
+    turned Y-up, so "horizontal" is the file's own ground plane.
     """
 
     sliding_before: float
@@ -809,10 +893,13 @@ class FootSkateReport:
     max_accel_before: float
     max_accel_after: float
     body_height: float
+    feet: tuple[str, ...] = ()
+    contact_frames: tuple[int, ...] = ()
 
     @property
     def sliding_drop(self) -> float:
-        """The fraction of the sliding removed (1 = all of it)."""
+        """The fraction of the sliding removed (1 = all of it); ``nan`` when there was no
+        sliding to measure (no foot in contact for two consecutive frames)."""
         if not self.sliding_before > 0:
             return float("nan")
         return 1.0 - self.sliding_after / self.sliding_before
@@ -826,7 +913,17 @@ class FootSkateReport:
         ]
         lines = [f"{'':28s} {'before':>10s} {'after':>10s}"]
         lines += [f"{name:28s} {a:10.4g} {b:10.4g}" for name, a, b in rows]
-        lines.append(f"sliding removed: {100 * self.sliding_drop:.1f}%")
+        if np.isnan(self.sliding_before):
+            lines.append("sliding removed: n/a (no foot contacts: nothing to clean)")
+        elif np.isnan(self.sliding_drop):
+            lines.append("sliding removed: n/a (the feet did not slide)")
+        else:
+            lines.append(f"sliding removed: {100 * self.sliding_drop:.1f}%")
+        if self.feet:
+            lines.append(
+                "contact frames: "
+                + ", ".join(f"{n} {k}" for n, k in zip(self.feet, self.contact_frames, strict=True))
+            )
         lines.append(
             f"max joint deviation {self.max_deviation:.4g} ({self.max_deviation / h:.3f} body "
             f"heights), root shift {self.max_root_shift:.4g}, other joints "
@@ -860,6 +957,9 @@ def foot_skate_report(
             f"before and after must be the same skeleton and length, got {a.num_frames} and "
             f"{b.num_frames} frames"
         )
+    mat = _up_matrix(a)
+    if mat is not None:  # measure in Y-up: the horizontal plane is the file's ground
+        a, b = _change_axes(a, mat), _change_axes(b, mat)
     idx, c = _contact_columns(a, contacts, feet)
     p0, p1 = a.joint_positions(), b.joint_positions()
     br = body_root(a)
@@ -895,4 +995,6 @@ def foot_skate_report(
         max_accel_before=jump(p0, 2),
         max_accel_after=jump(p1, 2),
         body_height=body_height(a),
+        feet=tuple(a.skeleton.names[int(j)] for j in idx),
+        contact_frames=tuple(int(k) for k in c.sum(axis=0)),
     )

@@ -7,9 +7,10 @@
    quaternion product per joint-frame of the window (numpy) on a copy of the arrays.
 2. ``time_warp`` of the same motion through PCHIP knots (slow motion to half speed in the
    middle), next to its floor: ``Motion.sample_arrays`` at the same source times.
-3. ``cleanup_foot_skate`` of CMU 01_01 (2,752 frames; limit 1 s), the Bandai Namco walks and
-   the built-in walk, with the sliding before/after (``foot_sliding`` with the same contacts),
-   the share removed, the largest joint deviation and frame-to-frame move (body heights).
+3. ``cleanup_foot_skate`` of CMU 01_01 (2,752 frames; limit 1 s), the Bandai Namco walks, two
+   Z-up MakeHuman walks (measured in Y-up) and the built-in walk, with the sliding
+   before/after (``foot_sliding`` with the same contacts), the share removed, the largest
+   joint deviation and frame-to-frame move (body heights).
 
 Wall times are the best of ``--repeat`` runs on one core; the first call of each is made before
 timing (numba kernels load from the cache).
@@ -36,7 +37,9 @@ from animkit.deformation import (  # noqa: E402
     time_warp,
     warp,
 )
+from animkit.editing import convert  # noqa: E402
 from animkit.rotations import quat_mul  # noqa: E402
+from animkit.up_axis import detect_up  # noqa: E402
 
 FRAMES = 10_000
 CLEANUP_LIMIT = 1.0  # seconds, CMU 01_01
@@ -47,6 +50,8 @@ SKATE_FILES = (
     "bvh/bandai_namco/locomotion/dataset-2_walk-turn-left_normal_001.bvh",
     "bvh/cmu_cgspeed_delfem2/walk.bvh",
     "bvh/pymo/AV_8Walk_Meredith_HVHA_Rep1.bvh",
+    "bvh/makehuman/zombieWalk1.bvh",  # Z-up: cleaned in Y-up, returned in Z-up
+    "bvh/makehuman/walk1.bvh",  # feet moving > 8 units/s throughout: no contacts found
 )
 
 
@@ -110,17 +115,19 @@ def main() -> None:
             print(f"{name:44s} (missing; --data)")
             continue
         mo = load()
-        c = foot_contacts(mo)
+        up = detect_up(mo)  # contacts are found in Y-up (the cleanup turns Z-up files)
+        c = foot_contacts(mo if up in (None, "y") else convert(mo, up=up))
         out = cleanup_foot_skate(mo, c)
         t = best(lambda mo=mo, c=c: cleanup_foot_skate(mo, c), rep)
         r = foot_skate_report(mo, out, c)
         h = r.body_height
         flag = ""
+        removed = "no cont" if np.isnan(r.sliding_drop) else f"{100 * r.sliding_drop:6.1f}%"
         if "01_01" in name:
             flag = "  ok" if t < CLEANUP_LIMIT else f"  OVER {CLEANUP_LIMIT:g} s"
         print(
             f"{name[-44:]:44s} {mo.num_frames:6d} {1e3 * t:7.1f} {r.sliding_before:12.4g} "
-            f"{r.sliding_after:8.3g} {100 * r.sliding_drop:6.1f}% {r.max_deviation / h:9.3f} "
+            f"{r.sliding_after:8.3g} {removed:>7s} {r.max_deviation / h:9.3f} "
             f"{r.max_jump_before / h:6.3f}->{r.max_jump_after / h:.3f}{flag}"
         )
 

@@ -621,3 +621,12 @@ def test_cleanup_blend_and_time_warp_duration_bounds():
     with pytest.raises(MotionError, match=r"times \(knots\).*frames"):
         time_warp(punch, [(0.0, 0.0), (1e9, 1.0)])
     assert time.perf_counter() - t < 1.0
+
+
+def test_cleanup_warns_when_the_up_axis_is_unclear():
+    walk = builtin_motion("walk", 30)
+    tilted = transform(walk, Rotation.from_euler("x", 45, degrees=True).as_matrix())
+    assert detect_up(tilted) is None  # head and feet found, along no single axis
+    c = foot_contacts(walk)
+    with pytest.warns(animkit.errors.AnimkitWarning, match="up axis is unclear"):
+        cleanup_foot_skate(tilted, c)

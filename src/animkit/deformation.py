@@ -528,13 +528,27 @@ def _change_axes(m: Motion, mat: NDArray, skeleton: Any = None) -> Motion:
     )
 
 
-def _up_matrix(m: Motion) -> NDArray | None:
+def _up_matrix(m: Motion, what: str) -> NDArray | None:
     """The rotation taking ``m``'s up axis (:func:`animkit.up_axis.detect_up`) to +Y, or
-    ``None`` for a Y-up motion or when the body does not say (then Y is trusted)."""
-    from .editing import up_axis_matrix
-    from .up_axis import detect_up
+    ``None`` for a Y-up motion or when the body does not say (then Y is trusted, with an
+    :class:`~animkit.errors.AnimkitWarning` when head and feet were found but point along no
+    single axis)."""
+    import warnings
 
-    up = detect_up(m)
+    from .editing import up_axis_matrix
+    from .errors import AnimkitWarning
+    from .up_axis import up_cues
+
+    cues = up_cues(m)
+    up = cues["up"]
+    if up is None and cues["direction"] is not None:
+        warnings.warn(
+            f"{what}: the up axis is unclear (the feet-to-head direction "
+            f"{np.round(cues['direction'], 2).tolist()} is along no single axis); treating "
+            "the motion as Y-up",
+            AnimkitWarning,
+            stacklevel=3,
+        )
     if up is None or up == "y":
         return None
     return up_axis_matrix(up)
@@ -735,7 +749,7 @@ def cleanup_foot_skate(
     r = _number(reach, "reach")
     if not 0 < r <= 1:
         raise MotionError(f"reach must be within (0, 1], got {r}")
-    mat = _up_matrix(m)
+    mat = _up_matrix(m, "cleanup_foot_skate")
     y = m if mat is None else _change_axes(m, mat)
     idx, c = _contact_columns(y, contacts, feet)  # contacts found in Y-up
     out = _cleanup_y_up(y, idx, c, b, r, iterations)
@@ -957,7 +971,7 @@ def foot_skate_report(
             f"before and after must be the same skeleton and length, got {a.num_frames} and "
             f"{b.num_frames} frames"
         )
-    mat = _up_matrix(a)
+    mat = _up_matrix(a, "foot_skate_report")
     if mat is not None:  # measure in Y-up: the horizontal plane is the file's ground
         a, b = _change_axes(a, mat), _change_axes(b, mat)
     idx, c = _contact_columns(a, contacts, feet)

@@ -21,7 +21,7 @@ from animkit.errors import AnimkitWarning, MotionError
 from animkit.io import load
 from animkit.motion import Motion, Posture
 from animkit.retarget import guess_mapping, retarget, retarget_report
-from animkit.rotations import quat_from_axis_angle
+from animkit.rotations import quat_from_axis_angle, quat_mul
 from animkit.skeleton import Skeleton
 
 CMU = "bvh/cmu_cgspeed_fairmotion/01_01.bvh"
@@ -99,6 +99,19 @@ def _leg(sk: Skeleton, shin: str, foot: str) -> float:
             np.linalg.norm(sk.offsets[sk.index(a)]) + np.linalg.norm(sk.offsets[sk.index(b)])
         )
     return float(np.mean(out))
+
+
+def _sliding(m: Motion, contacts: np.ndarray, feet: list) -> float:
+    """Mean horizontal (x, z) speed of the feet over frame pairs in contact at both."""
+    p = m.joint_positions()[:, feet][:, :, [0, 2]]
+    step = np.linalg.norm(np.diff(p, axis=0), axis=-1) / m.frame_time
+    both = contacts[1:] & contacts[:-1]
+    return float(step[both].mean())
+
+
+def _height(m: Motion) -> float:
+    """Body height: the median over frames of the joints' vertical (Y) extent."""
+    return float(np.median(np.ptp(m.joint_positions()[..., 1], axis=1)))
 
 
 def _right(name: str) -> str:
@@ -253,8 +266,12 @@ def test_cmu_onto_delfem2_matches_its_own_motion(cmu, delfem):
     dx = plain.root_positions - plain.root_positions[0]
     dx_own = delfem.root_positions - delfem.root_positions[0]
     np.testing.assert_allclose(dx, dx_own * ratio, atol=1e-6 * sk.height())
-    # feet pinned: the legs move, everything else stays; sliding drops
-    pinned = retarget(cmu, sk)
+    # the default pins the feet to the source's own (scaled) foot path over its contacts:
+    # for this proportionally scaled skeleton the leg IK changes nothing
+    kept = retarget(cmu, sk)
+    assert _angles(delfem, bones, kept, bones)[1:].max() < 1e-3
+    # "fixed": each planted foot held still; the legs move, everything else stays; sliding drops
+    pinned = retarget(cmu, sk, pin_feet="fixed")
     ang = _angles(delfem, bones, pinned, bones)[1:]
     legs = [k for k, (p, _) in enumerate(bones) if "Leg" in p or "Foot" in p]
     rest = [k for k in range(len(bones)) if k not in legs]
@@ -326,7 +343,19 @@ def test_cmu_onto_other_skeletons(cmu, bandai, which):
     leg = _leg(sk, *legs)
     assert abs(np.percentile(low, 10)) < 0.005 * leg and 0 < np.median(low) < 0.05 * leg
     assert np.percentile(low, 1) > -0.03 * leg
-    # foot sliding in body heights per second: not worse than the source's
+    # foot sliding in body heights per second (computed here from the joint positions over
+    # the source's contacts): the default keeps the source's (not worse), "fixed" cleans it
+    feet_a = find_feet(cmu.skeleton)
+    feet_r = [sk.index(names[cmu.skeleton.names[j]]) for j in feet_a]
+    src_rel = _sliding(cmu, c, feet_a) / _height(cmu)
+    res_rel = _sliding(res, c, feet_r) / _height(res)
+    fixed = retarget(cmu, sk, pin_feet="fixed")
+    fixed_rel = _sliding(fixed, c, feet_r) / _height(fixed)
+    plain_rel = _sliding(plain, c, feet_r) / _height(plain)
+    assert res_rel <= 1.02 * src_rel, (res_rel, src_rel)
+    assert fixed_rel < 0.5 * src_rel and fixed_rel < 0.5 * res_rel
+    print(f"sliding (heights/s): source {src_rel:.4f}, plain {plain_rel:.4f}, ", end="")
+    print(f"default {res_rel:.4f}, fixed {fixed_rel:.4f}")
     rep = retarget_report(cmu, res, guess_mapping(cmu, sk))
     assert rep.result_sliding_rel <= rep.source_sliding_rel
     assert rep.mean_direction_error < 2.0 and rep.max_direction_error < 30.0
@@ -455,3 +484,88 @@ def test_cli_retarget(shared_data, tmp_path, capsys):
     assert np.all(up[:, sk.index("head"), 1] > up[:, sk.index("pelvis"), 1] + 0.3)
     assert main(["retarget", str(tmp_path / "missing.bvh"), "--to", "builtin", "-o", str(out)]) == 2
     assert main(["retarget", src, "--to", "builtin", "-o", str(tmp_path / "x.txt")]) == 2
+
+
+# ---------------------------------------------------------------------------- up axes
+
+ZOMBIE = "bvh/makehuman/zombieWalk1.bvh"  # MakeHuman: Z-up, decimetres
+TO_Y = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # Z-up -> Y-up: (x, y, z) -> (x, z, -y)
+
+
+def _z_up_humanoid() -> Skeleton:
+    """The built-in humanoid with its offsets turned Z-up (head along +Z)."""
+    return humanoid_skeleton().transformed(TO_Y.T)
+
+
+def test_z_up_source_stands_on_the_humanoid(shared_data):
+    zombie = load(shared_data / ZOMBIE)
+    sk = humanoid_skeleton()
+    with pytest.warns(AnimkitWarning, match="Z-up"):
+        res = retarget(zombie, sk)
+    pos = res.joint_positions()
+    head, pelvis = pos[:, sk.index("head")], pos[:, sk.index("pelvis")]
+    # upright: head above the pelvis along +Y by most of the trunk's rest length
+    trunk = np.linalg.norm(sk.rest_positions()[sk.index("head")] - sk.rest_positions()[0])
+    assert np.all(head[:, 1] - pelvis[:, 1] > 0.8 * trunk)
+    rep = retarget_report(zombie, res)
+    assert rep.mean_direction_error < 2.0
+    # the self-check compares in a common frame: the result laid down (head along +Z) fails
+    lie = quat_from_axis_angle([1.0, 0.0, 0.0], np.pi / 2)  # +Y -> +Z
+    rot = np.array(res.rotations)
+    rot[:, 0] = quat_mul(lie, rot[:, 0])
+    lying = res.replace(rotations=rot, root_positions=np.array(res.root_positions) @ TO_Y)
+    lp = lying.joint_positions()
+    assert np.all(lp[:, sk.index("head"), 2] - lp[:, sk.index("pelvis"), 2] > 0.8 * trunk)
+    assert retarget_report(zombie, lying).mean_direction_error > 45.0
+
+
+def test_z_up_target_gets_a_z_up_result(shared_data, cmu):
+    zombie = load(shared_data / ZOMBIE)
+    skz = _z_up_humanoid()
+    for src, up in ((cmu, "y"), (zombie, "z")):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            res_y = retarget(src, humanoid_skeleton())
+            res_z = retarget(src, skz)
+        assert any("target" in str(w.message) and "Z-up" in str(w.message) for w in caught)
+        assert res_z.skeleton is skz
+        # the Z-up result is the Y-up one turned by the fixed matrix (positions p -> TO_Y.T p)
+        pz, py = res_z.joint_positions(), res_y.joint_positions()
+        np.testing.assert_allclose(pz, py @ TO_Y, atol=1e-9 * skz.height())
+        head, pelvis = pz[:, skz.index("head")], pz[:, skz.index("pelvis")]
+        assert np.all(head[:, 2] - pelvis[:, 2] > 0.25 * skz.height()), up
+        assert retarget_report(src, res_z).mean_direction_error < 2.0
+
+
+# ---------------------------------------------------------------------------- core roles
+
+
+def test_mapping_needs_a_biped(shared_data, cmu):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AnimkitWarning)
+        fox = load(shared_data / "gltf/khronos_via_bevy/Fox.glb")
+    with pytest.raises(MotionError, match=r"target has no thigh_l.*foot_r"):
+        retarget(cmu, fox)
+    sk = humanoid_skeleton()
+    legless = {k: v for k, v in guess_mapping(cmu, sk).items() if "Left" not in k}
+    with pytest.raises(MotionError, match=r"source joints not mapped: thigh_l \('LeftUpLeg'\)"):
+        retarget(cmu, sk, mapping=legless)
+    with pytest.raises(MotionError, match="pin_feet"):
+        retarget(cmu, sk, pin_feet="clean")
+
+
+def test_cli_retarget_axes_and_pinning(shared_data, tmp_path, capsys):
+    out = tmp_path / "z.bvh"
+    zombie = str(shared_data / ZOMBIE)
+    # no --up: the Z-up body is detected, said, and the result stands
+    assert main(["retarget", zombie, "--to", "builtin", "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "Z-up" in err
+    sk = humanoid_skeleton()
+    pos = load(out).joint_positions()
+    assert np.all(pos[:, sk.index("head"), 1] > pos[:, sk.index("pelvis"), 1] + 0.3)
+    src = str(shared_data / "bvh/cmu_cgspeed_delfem2/walk.bvh")
+    assert main(["retarget", src, "--to", "builtin", "-o", str(out), "--pin", "fixed"]) == 0
+    capsys.readouterr()
+    assert main(["retarget", src, "--to", "builtin", "-o", str(out), "--map", "Hips"]) == 2
+    assert "SOURCE_JOINT=TARGET_JOINT" in capsys.readouterr().err

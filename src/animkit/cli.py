@@ -23,7 +23,7 @@ import numpy as np
 
 from . import __version__
 from .editing import convert
-from .errors import AnimkitError
+from .errors import AnimkitError, AnimkitWarning
 from .io import load, save
 from .io._atomic import atomic_write_bytes, atomic_write_text
 from .motion import Motion
@@ -303,13 +303,13 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_map(spec: str) -> dict[str, str]:
-    """``"A=B,C=D"`` -> ``{"A": "B", "C": "D"}`` (--map)."""
+def _parse_map(spec: str, form: str = "MOTION_JOINT=CHARACTER_JOINT") -> dict[str, str]:
+    """``"A=B,C=D"`` -> ``{"A": "B", "C": "D"}`` (--map; ``form`` names the pairs in errors)."""
     out: dict[str, str] = {}
     for part in filter(None, (p.strip() for p in spec.split(","))):
         a, sep, b = part.partition("=")
         if not sep or not a.strip() or not b.strip():
-            raise _UsageError(f"--map: expected MOTION_JOINT=CHARACTER_JOINT, got {part!r}")
+            raise _UsageError(f"--map: expected {form}, got {part!r}")
         out[a.strip()] = b.strip()
     return out
 
@@ -431,10 +431,14 @@ def cmd_retarget(args: argparse.Namespace) -> int:
     target = _retarget_target(args.to, args, collected)
     mapping = guess_mapping(motion.skeleton, target)
     if args.map:
-        given = _parse_map(args.map)
+        given = _parse_map(args.map, "SOURCE_JOINT=TARGET_JOINT")
         mapping = {a: b for a, b in mapping.items() if b not in given.values()}
         mapping.update(given)
-    result = retarget(motion, target, mapping=mapping, pin_feet=not args.no_pin)
+    pin = False if args.no_pin or args.pin == "none" else args.pin
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", AnimkitWarning)
+        result = retarget(motion, target, mapping=mapping, pin_feet=pin)
+    collected.extend(f"{args.input}: {w.message}" for w in caught)
     _print_warnings(collected)
     if isinstance(target, Character) and ext != ".bvh":
         out = Character(
@@ -451,7 +455,7 @@ def cmd_retarget(args: argparse.Namespace) -> int:
         f"wrote {args.output}: {result.num_frames} frames, {len(result.skeleton)} joints, "
         f"{len(mapping)} mapped"
     )
-    print(retarget_report(motion, result, mapping))
+    print(retarget_report(motion, result, mapping, target=target))
     return 0
 
 
@@ -570,7 +574,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="source joint A drives target joint B, replacing the guessed pairs of A and B",
     )
     sp.add_argument(
-        "--no-pin", action="store_true", help="do not pin the feet over the source's contacts"
+        "--no-pin", action="store_true", help="do not pin the feet (same as --pin none)"
+    )
+    sp.add_argument(
+        "--pin",
+        choices=("source", "fixed", "none"),
+        default="source",
+        help="feet over the source's contacts: follow the source's foot path (default), held "
+        "still per contact, or not pinned",
     )
     add_read_options(sp)
     add_transform_options(sp)  # for IN: e.g. --up z for MakeHuman's Z-up files

@@ -18,9 +18,11 @@
   a T-pose source). Unmapped target joints keep their rest rotation. The body's path is scaled
   by the ratio of leg lengths (which also converts units) and set on the floor (y = 0), the
   facing comes with the hips' rotation, and the source's foot contacts are kept: the
-  target's feet are pinned over each contact with analytic two-bone leg IK
-  (:func:`animkit.ik.solve_motion`), the correction blended in and out over
-  :data:`BLEND_SECONDS`.
+  target's feet are pinned over each contact to the source's own (scaled) foot path with
+  analytic two-bone leg IK (:func:`animkit.ik.solve_motion`), the correction blended in and
+  out over :data:`BLEND_SECONDS` (``pin_feet="fixed"``: held still per contact). Z-up source
+  or target bodies (:func:`animkit.up_axis.detect_up`) are turned Y-up for the transfer;
+  the result is in the target's axes.
 * :func:`retarget_report`: the self-check: bone-direction error (degrees) of the mapped bones
   and the foot sliding of source and result.
 """
@@ -28,6 +30,7 @@
 from __future__ import annotations
 
 import re
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -37,14 +40,18 @@ from numpy.typing import NDArray
 
 from .body import body_root
 from .contacts import body_height, find_feet, foot_contacts, foot_sliding
-from .errors import MotionError
+from .editing import transform, up_axis_matrix
+from .errors import AnimkitWarning, MotionError
 from .kinematics import forward_kinematics_arrays, local_rotations, world_rotations
 from .motion import Motion, Posture
 from .rotations import matrix_to_quat, quat_apply, quat_between, quat_conjugate, quat_mul
 from .skeleton import Skeleton
+from .up_axis import detect_up
 
 __all__ = [
     "BLEND_SECONDS",
+    "CORE_ROLES",
+    "PIN_MODES",
     "RetargetReport",
     "guess_mapping",
     "retarget",
@@ -53,6 +60,21 @@ __all__ = [
 
 BLEND_SECONDS = 0.15  #: foot-pin corrections fade in and out over this time around a contact
 _COINCIDENT = 1e-6  # fraction of the body height under which two joints coincide
+#: the roles a mapping must cover on both sides (``spine`` is met by the chest or any joint
+#: of the spine between hips and chest)
+CORE_ROLES = (
+    "hips",
+    "spine",
+    "head",
+    "thigh_l",
+    "shin_l",
+    "foot_l",
+    "thigh_r",
+    "shin_r",
+    "foot_r",
+)
+#: ``pin_feet`` values of :func:`retarget`
+PIN_MODES = ("source", "fixed")
 
 # ---------------------------------------------------------------------------- names and roles
 
@@ -624,12 +646,123 @@ def _leg_length(body: _Body, pos: NDArray) -> float | None:
     return float(np.mean(out)) if out else None
 
 
+def _up_of(obj: Any) -> str:
+    """The detected up axis of ``obj`` (:func:`animkit.up_axis.detect_up`), ``"y"`` when the
+    body does not say."""
+    return detect_up(obj) or "y"
+
+
+def _motion_to_y(motion: Motion, arg: str) -> tuple[Motion, str]:
+    """``motion`` in Y-up axes and its detected up axis (said with an AnimkitWarning)."""
+    up = _up_of(motion)
+    if up == "y":
+        return motion, up
+    warnings.warn(
+        f"{arg}: the body is {up.upper()}-up; it is turned Y-up for the retargeting",
+        AnimkitWarning,
+        stacklevel=3,
+    )
+    return transform(motion, up_axis_matrix(up)), up
+
+
+_AXIS_VEC = {"x": 0, "y": 1, "z": 2}
+
+
+def _target_up(rest: Posture) -> str:
+    """The up axis of a target's rest pose: :func:`animkit.up_axis.detect_up`'s answer when
+    the rest pose stands along it (both legs hang from the hips, hips to foot within 60
+    degrees of straight down, and the head is above the hips), else ``"y"``: a rest pose
+    that is not a standing body (Bandai Namco's, whose bones all lie along X) says
+    nothing about the axes."""
+    up = detect_up(rest)
+    if up is None or up == "y":
+        return "y"
+    vec = np.zeros(3)
+    vec[_AXIS_VEC[up[-1]]] = -1.0 if up.startswith("-") else 1.0
+    pos = rest.joint_positions()
+    body = _Body(rest.skeleton, pos)
+    r = body.roles
+    if not all(k in r for k in ("hips", "head", "foot_l", "foot_r")):
+        return "y"
+    for k in ("foot_l", "foot_r"):
+        leg = pos[r[k]] - pos[r["hips"]]
+        if not np.dot(leg, vec) < -0.5 * np.linalg.norm(leg):
+            return "y"
+    if not np.dot(pos[r["head"]] - pos[r["hips"]], vec) > 0.0:
+        return "y"
+    return up
+
+
+def _posture_to_y(rest: Posture) -> tuple[Posture, str]:
+    """The target's rest posture in Y-up axes and its up axis (warned; :func:`_target_up`)."""
+    up = _target_up(rest)
+    if up == "y":
+        return rest, up
+    warnings.warn(
+        f"target: the body is {up.upper()}-up; the result is made Y-up and turned back "
+        f"to the target's {up.upper()}-up axes",
+        AnimkitWarning,
+        stacklevel=3,
+    )
+    one = Motion(
+        rest.skeleton,
+        rest.rotations[None],
+        rest.root_position[None],
+        1.0 / 30.0,
+        translations=None if rest.translations is None else rest.translations[None],
+    )
+    return transform(one, up_axis_matrix(up)).posture(0), up
+
+
+def _back_to(result: Motion, skeleton: Skeleton, up: str) -> Motion:
+    """A Y-up ``result`` turned back to the axes ``up`` of the target ``skeleton`` (the
+    axis matrices are signed permutations: the round trip is exact)."""
+    back = transform(result, up_axis_matrix(up).T)
+    return Motion(
+        skeleton,
+        back.rotations,
+        back.root_positions,
+        back.frame_time,
+        translations=back.translations,
+        name=result.name,
+    )
+
+
+def _check_roles(pairs: dict[int, int], body_a: _Body, body_b: _Body) -> None:
+    """Raise unless the mapping covers :data:`CORE_ROLES` on both sides."""
+    problems = []
+    for side, body, mapped in (
+        ("source", body_a, set(pairs)),
+        ("target", body_b, set(pairs.values())),
+    ):
+        r = body.roles
+        absent, unmapped = [], []
+        for role in CORE_ROLES:
+            if role == "spine":
+                js = ([r["chest"]] if "chest" in r else []) + body.spine()
+            else:
+                js = [r[role]] if role in r else []
+            if not js:
+                absent.append(role)
+            elif not any(j in mapped for j in js):
+                unmapped.append(f"{role} ({body.sk.names[js[0]]!r})")
+        if absent:
+            problems.append(f"the {side} has no {', '.join(absent)}")
+        if unmapped:
+            problems.append(f"{side} joints not mapped: {', '.join(unmapped)}")
+    if problems:
+        raise MotionError(
+            "mapping: retargeting needs a biped's core joints (hips, spine, head, thighs, "
+            "shins, feet) mapped on both sides; " + "; ".join(problems)
+        )
+
+
 def retarget(
     motion: Motion,
     target: Any,
     *,
     mapping: Mapping[str, str] | None = None,
-    pin_feet: bool = True,
+    pin_feet: bool | str = "source",
 ) -> Motion:
     """Play ``motion`` on the ``target`` skeleton.
 
@@ -638,10 +771,19 @@ def retarget(
         target: a :class:`Skeleton` (rest pose: identity rotations), a
             :class:`~animkit.Character` (its rest posture) or a :class:`Posture` giving the
             target's rest pose (e.g. an A-pose); a :class:`Motion` stands for its skeleton.
-            Both are Y-up (convert Z-up files first, :func:`animkit.editing.convert`).
+            The up axis of each is found by :func:`animkit.up_axis.detect_up` (undetected:
+            Y): a Z-up source or target is turned Y-up for the transfer (with an
+            :class:`~animkit.errors.AnimkitWarning`) and the result is in the target's own
+            axes (a Z-up target gets a Z-up result).
         mapping: source joint name -> target joint name (default :func:`guess_mapping`).
-        pin_feet: keep the source's foot contacts with leg IK (``False``: the plain rotation
-            transfer, whose bone directions follow the source's exactly).
+            It must cover :data:`CORE_ROLES` on both sides.
+        pin_feet: ``"source"`` (default; ``True`` is the same): keep the source's foot
+            contacts as they are, with leg IK pinning the target's feet over each contact to
+            the source's own foot path scaled by the leg ratio (its sliding is kept, not
+            cleaned: a proportionally scaled target is unchanged); ``"fixed"``: hold each
+            planted foot still at one position per contact (removes the source's sliding,
+            bends the legs away from the source's); ``False``: the plain rotation transfer,
+            whose bone directions follow the source's exactly.
 
     Returns:
         A :class:`Motion` of the target skeleton at the source's frame time, in the target's
@@ -651,8 +793,9 @@ def retarget(
         not enforced (the source's rotations are kept as they are).
 
     Raises:
-        MotionError: not a motion, non-finite values, a mapping naming unknown joints, or no
-            joints mapped.
+        MotionError: not a motion, non-finite values, a mapping naming unknown joints, no
+            joints mapped, a mapping missing core roles (hips, spine, head, thighs, shins,
+            feet) on either side, or an unknown ``pin_feet``.
     """
     if not isinstance(motion, Motion):
         hint = ""
@@ -664,12 +807,20 @@ def retarget(
             raise MotionError(f"motion.{what}: contains NaN or infinite values")
     if motion.translations is not None and not np.all(np.isfinite(motion.translations)):
         raise MotionError("motion.translations: contains NaN or infinite values")
+    if not (pin_feet is False or pin_feet is True or pin_feet in PIN_MODES):
+        raise MotionError(f"pin_feet: expected 'source', 'fixed' or False, got {pin_feet!r}")
+    mode = "source" if pin_feet is True else pin_feet
     rest_b = _rest_posture(target)
-    ska, skb = motion.skeleton, rest_b.skeleton
+    skb_own = rest_b.skeleton
     if mapping is None:
         mapping = guess_mapping(motion, rest_b)
         if not mapping:
             raise MotionError("mapping: no joints of the two skeletons could be matched")
+    _check_mapping(mapping, motion.skeleton, skb_own)
+    # the transfer runs in Y-up axes; the result goes back to the target's own axes
+    motion, _ = _motion_to_y(motion, "motion")
+    rest_b, up_b = _posture_to_y(rest_b)
+    ska, skb = motion.skeleton, rest_b.skeleton
     pairs = _check_mapping(mapping, ska, skb)
     nf = motion.num_frames
 
@@ -682,6 +833,7 @@ def retarget(
 
     # per-bone rest correction: target rest bone directions onto the source's
     body_a = _Body(ska, _pose_positions(motion))
+    _check_roles(pairs, body_a, _Body(skb, pb0))
     corr, drivers = _rest_corrections(pairs, ska, skb, pa0, pb0, body_a.side, esa, esb)
 
     # world transfer: W_b(f) = W_a(f) * W_a0^-1 * C * W_b0
@@ -747,7 +899,11 @@ def retarget(
         else:
             translations[:, hips_b] -= quat_apply(quat_conjugate(qb0[p]), [0.0, dy, 0.0])
         result = build()
-    return _pin_feet(result, feet, wb) if pin_feet else result
+    if mode == "fixed":
+        result = _pin_feet(result, feet, wb)
+    elif mode == "source":
+        result = _pin_feet(result, feet, wb, source=motion, scale=scale)
+    return result if up_b == "y" else _back_to(result, skb_own, up_b)
 
 
 class _Feet:
@@ -757,8 +913,9 @@ class _Feet:
         feet_a = find_feet(source.skeleton, source)
         contacts = foot_contacts(source, feet_a)
         col = {j: k for k, j in enumerate(feet_a)}
-        #: per side: (target ankle, target toe or None, ankle contacts, toe contacts or None)
-        self.sides: list[tuple[int, int | None, NDArray, NDArray | None]] = []
+        #: per side: (target ankle, target toe or None, ankle contacts, toe contacts or None,
+        #: source ankle, source toe or None)
+        self.sides: list[tuple[int, int | None, NDArray, NDArray | None, int, int | None]] = []
         for s in ("l", "r"):
             fa = body_a.roles.get(f"foot_{s}")
             ta = body_a.roles.get(f"toe_{s}")
@@ -771,6 +928,8 @@ class _Feet:
                     pairs[ta] if toe else None,
                     contacts[:, col[fa]],
                     contacts[:, col[ta]] if toe else None,
+                    fa,
+                    ta if toe else None,
                 )
             )
 
@@ -784,7 +943,7 @@ def _floor_height(result: Motion, feet: _Feet) -> float:
     pos = result.joint_positions()
     es = result.end_site_positions() if sk.num_end_sites else np.zeros((len(result), 0, 3))
     lows = []
-    for fb, _, c_f, c_t in feet.sides:
+    for fb, _, c_f, c_t, _, _ in feet.sides:
         joints = [fb, *sk.descendants(fb)]
         sites = np.nonzero(np.isin(sk.end_site_parents, joints))[0]
         y = np.concatenate([pos[:, joints, 1], es[:, sites, 1]], axis=1).min(axis=1)
@@ -852,41 +1011,66 @@ def _intervals(c: NDArray) -> list[tuple[int, int]]:
     return list(zip(np.nonzero(d == 1)[0], np.nonzero(d == -1)[0], strict=True))
 
 
-def _pin_feet(result: Motion, feet: _Feet, wb: NDArray) -> Motion:
-    """Pin the target's ankles over the source's foot contacts with analytic leg IK: each
-    contact interval holds the ankle (or, once the heel is up, the toe) at its mean position
-    over the interval, the correction fading in and out over :data:`BLEND_SECONDS`."""
+def _pin_feet(
+    result: Motion,
+    feet: _Feet,
+    wb: NDArray,
+    source: Motion | None = None,
+    scale: float = 1.0,
+) -> Motion:
+    """Pin the target's ankles over the source's foot contacts with analytic leg IK, the
+    correction fading in and out over :data:`BLEND_SECONDS`.
+
+    Without ``source`` (``pin_feet="fixed"``) each contact interval holds the ankle (or,
+    once the heel is up, the toe) still at one position: its mean over the interval. With
+    the Y-up ``source`` (``pin_feet="source"``) the planted foot follows the source's own
+    foot path across the floor over the contact, scaled by ``scale`` (the leg ratio) and
+    placed at the target's own foot position (its mean over the interval, or where the
+    pinned foot was or will be), at the target's own height over the floor: the source's
+    contacts are kept, not cleaned, so a proportionally scaled target is left unchanged."""
     from .ik import solve_motion
 
     skb = result.skeleton
+    nf = len(result)
     pos = result.joint_positions()
+    ps = None if source is None else source.joint_positions() * scale
     blend = max(round(BLEND_SECONDS / result.frame_time), 1)
     targets: dict[str, NDArray] = {}
     orient: dict[str, NDArray] = {}
-    for fb, tb, c_f, c_t in feet.sides:
+    for fb, tb, c_f, c_t, fa, ta in feet.sides:
         if skb.parents[fb] < 0 or skb.parents[skb.parents[fb]] < 0:
             continue
-        off = np.zeros((len(result), 3))
+        # the source foot's own path (zero: held still)
+        path_f = np.zeros((nf, 3)) if ps is None else ps[:, fa]
+        off = np.zeros((nf, 3))
         active = c_f.copy()
         for a, b in _intervals(c_f):
-            off[a:b] = pos[a:b, fb].mean(axis=0) - pos[a:b, fb]
+            pin = pos[a:b, fb].mean(axis=0) - path_f[a:b].mean(axis=0) + path_f[a:b]
+            off[a:b] = pin - pos[a:b, fb]
         if tb is not None and c_t is not None:
-            # heel up, toe down: the toe stays where the pinned foot left it or where it
-            # will be when the heel comes down (between two such, it moves from the one to
-            # the other), else at its mean over the interval
-            nf = len(result)
+            path_t = np.zeros((nf, 3)) if ps is None or ta is None else ps[:, ta]
+            # heel up, toe down: the toe goes on from where the pinned foot left it or to
+            # where it will be when the heel comes down (between two such, from the one to
+            # the other), else from its mean over the interval, along the source toe's path
             for a, b in _intervals(c_t & ~c_f):
-                before = pos[a - 1, tb] + off[a - 1] if a > 0 and c_f[a - 1] else None
-                after = pos[b, tb] + off[b] if b < nf and c_f[b] else None
+                seg = path_t[a:b]
+                before = (
+                    pos[a - 1, tb] + off[a - 1] - path_t[a - 1] + seg
+                    if a > 0 and c_f[a - 1]
+                    else None
+                )
+                after = pos[b, tb] + off[b] - path_t[b] + seg if b < nf and c_f[b] else None
                 if before is not None and after is not None:
                     u = _smooth((np.arange(a, b) - a + 1.0) / (b - a + 1.0))[:, None]
                     pin = before * (1.0 - u) + after * u
                 elif before is not None or after is not None:
                     pin = before if before is not None else after
                 else:
-                    pin = pos[a:b, tb].mean(axis=0)
+                    pin = pos[a:b, tb].mean(axis=0) - seg.mean(axis=0) + seg
                 off[a:b] = pin - pos[a:b, tb]
             active |= c_t
+        if ps is not None:  # the height over the floor: the target's own
+            off[:, 1] = 0.0
         full, used = _spread(off, active, blend)
         tg = np.where(used[:, None], pos[:, fb] + full, np.nan)
         targets[skb.names[fb]] = tg
@@ -957,23 +1141,45 @@ class RetargetReport:
 
 
 def retarget_report(
-    source: Motion, result: Motion, mapping: Mapping[str, str] | None = None
+    source: Motion,
+    result: Motion,
+    mapping: Mapping[str, str] | None = None,
+    *,
+    target: Any = None,
 ) -> RetargetReport:
     """Bone-direction error and foot sliding of a retargeted motion.
+
+    Source and result are compared in Y-up axes, turned as :func:`retarget` turns them: the
+    source from the up axis :func:`animkit.up_axis.detect_up` finds in its data, the result
+    from the target's axes (those of the ``target``'s rest pose, by default of the result
+    skeleton's; Y unless that rest pose clearly stands along another axis); so a result
+    lying down on an upright target shows as a large direction error.
 
     Args:
         source: the source motion.
         result: the retargeted motion (same number of frames).
         mapping: the mapping used (default :func:`guess_mapping` of the two skeletons).
+        target: the target given to :func:`retarget` (a Character's rest posture gives its
+            axes); default the result's skeleton.
     """
     for arg, m in (("source", source), ("result", result)):
         if not isinstance(m, Motion):
             raise MotionError(f"{arg}: expected an animkit.Motion, got {type(m).__name__}")
     if source.num_frames != result.num_frames:
         raise MotionError(f"result: has {result.num_frames} frames, the source {source.num_frames}")
-    ska, skb = source.skeleton, result.skeleton
     if mapping is None:
         mapping = guess_mapping(source, result)
+    _check_mapping(mapping, source.skeleton, result.skeleton)
+    # directions compared in a common frame (Y-up), as retarget() makes them: the source
+    # from the up axis of its data, the result from that of its skeleton's rest pose (the
+    # target's axes), so a result lying down on an upright target is not turned upright
+    rest_b = Posture.rest(result.skeleton) if target is None else _rest_posture(target)
+    up_a, up_b = _up_of(source), _target_up(rest_b)
+    if up_a != "y":
+        source = transform(source, up_axis_matrix(up_a))
+    if up_b != "y":
+        result = transform(result, up_axis_matrix(up_b))
+    ska, skb = source.skeleton, result.skeleton
     pairs = _check_mapping(mapping, ska, skb)
     pa, pb = source.joint_positions(), result.joint_positions()
     bones = _report_bones(pairs, ska, skb)

@@ -4,11 +4,12 @@
 
 CMU 01_01 (2752 frames at 120 fps, 31 joints, from ../shared/data) retargeted onto the built-in
 humanoid, the Bandai Namco skeleton and the delfem2 copy's skeleton: :func:`guess_mapping`
-alone, and :func:`retarget` with and without the foot pinning (analytic leg IK). Limit: 1 s for
-the full retarget. Each row also gives the self-check (:func:`retarget_report`): the mean and
-largest bone-direction error and the foot sliding of source and result in body heights per
-second. Wall time is the best of ``--repeat`` runs (the machine may be loaded), CPU time of
-that process alongside.
+alone, and :func:`retarget` without the foot pinning, with the default pinning to the source's
+own foot path (``pin_feet="source"``) and with the feet held still per contact (``"fixed"``;
+analytic leg IK). Limit: 1 s for the full retarget. Each row also gives the self-check
+(:func:`retarget_report`): the mean and largest bone-direction error and the foot sliding
+of source and result in body heights per second. Wall time is the best of ``--repeat`` runs
+(the machine may be loaded), CPU time of that process alongside.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def main() -> int:
         mapping = guess_mapping(src, sk)
         t = best(lambda sk=sk: guess_mapping(src, sk), args.repeat)
         print(f"{name:<18} {'mapping':<12} {t * 1e3:8.1f} {'':>7}")
-        for case, pin in (("no pinning", False), ("retarget", True)):
+        for case, pin in (("no pinning", False), ("pin source", "source"), ("pin fixed", "fixed")):
             c0 = time.process_time()
             t = best(lambda sk=sk, pin=pin: retarget(src, sk, pin_feet=pin), args.repeat)
             cpu = (time.process_time() - c0) / args.repeat

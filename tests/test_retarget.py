@@ -519,7 +519,11 @@ def test_z_up_source_stands_on_the_humanoid(shared_data):
     assert retarget_report(zombie, lying).mean_direction_error > 45.0
 
 
-def test_z_up_target_gets_a_z_up_result(shared_data, cmu):
+def test_z_up_target_gets_a_z_up_result(shared_data, cmu, bandai):
+    # a rest pose that is no standing body (Bandai's bones all lie along X) is not turned
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", AnimkitWarning)
+        retarget(cmu, bandai.skeleton, pin_feet=False)
     zombie = load(shared_data / ZOMBIE)
     skz = _z_up_humanoid()
     for src, up in ((cmu, "y"), (zombie, "z")):

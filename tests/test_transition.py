@@ -368,10 +368,32 @@ def test_crossfade_bad_input(walk, bandai):
 # ------------------------------------------------------------------------------------------
 
 
+def _body_points(m):
+    """World positions (F, P, 3) of the body joint, every joint with it among its ancestors
+    (found by walking up the parents) and the end sites on those joints."""
+    sk = m.skeleton
+    body = body_root(m)
+
+    def under(j):
+        while j >= 0:
+            if j == body:
+                return True
+            j = int(sk.parents[j])
+        return False
+
+    joints = [j for j in range(len(sk)) if under(j)]
+    sites = [e for e, j in enumerate(sk.end_site_parents) if int(j) in joints]
+    pos = m.joint_positions()[:, joints]
+    if sites:
+        pos = np.concatenate([pos, m.end_site_positions()[:, sites]], axis=1)
+    return pos
+
+
 def _features_bruteforce(m):
-    """Per-frame features written out with scipy: joint positions relative to the body's
-    ground point, turned by minus its heading, and world velocities turned the same way."""
-    pos = m.joint_positions()
+    """Per-frame features written out with scipy: the body's points (joints from the body
+    joint down and their end sites, nothing above the body) relative to the body's ground
+    point, turned by minus its heading, and world velocities turned the same way."""
+    pos = _body_points(m)
     h = _body_heading(m, slice(None))
     g = _body_ground(m, slice(None))
     vel = np.gradient(pos, m.frame_time, axis=0)
@@ -412,6 +434,53 @@ def test_find_transition_shifted(bandai, walk):
     moved = walk.replace(rotations=rot, root_positions=shifted)
     _, _, c2 = T.find_transition(walk, moved[10:])
     assert c2 < 1e-10
+
+
+def _moved_rigidly(m, deg, shift):
+    """m with the body (Bandai's Hips, under the static joint_Root) turned ``deg`` about +Y
+    and shifted: scipy on the Hips' local rotation and translation (the root is identity)."""
+    body = body_root(m)
+    assert body == 1 and np.allclose(m.rotations[:, 0], [1, 0, 0, 0])
+    q = Rotation.from_rotvec([0.0, math.radians(deg), 0.0])
+    rot = np.array(m.rotations)
+    rot[:, body] = (q * Rotation.from_quat(_xyzw(rot[:, body]))).as_quat()[:, [3, 0, 1, 2]]
+    tr = np.array(m.translations)
+    root = np.asarray(m.root_positions)  # joint_Root's world position (its rotation: identity)
+    tr[:, body] = q.apply(tr[:, body] + root) + shift - root
+    return m.replace(rotations=rot, translations=tr)
+
+
+def test_find_transition_rigid_motion_invariance_bandai(bandai, shared_data):
+    m = bandai[0]
+    moved = _moved_rigidly(m, 70.0, np.array([300.0, 0.0, -50.0]))
+    p, p2 = m.joint_positions()[:, 1:], moved.joint_positions()[:, 1:]
+    ref = Rotation.from_rotvec([0.0, math.radians(70.0), 0.0]).apply(p.reshape(-1, 3))
+    assert np.abs(p2.reshape(-1, 3) - ref - [300.0, 0.0, -50.0]).max() < 1e-6  # rigid indeed
+    i, j, c = T.find_transition(m, moved)
+    assert i == j and c < 1e-12  # the same pose wherever the body stands
+    i2, j2, c2 = T.find_transition(m, moved[37:])
+    assert i2 - j2 == 37 and c2 < 1e-6
+    # a real pair (walk vs turn-left): the brute-force minimum over all pairs of the
+    # body-only features (the old features, with joint_Root, picked (162, 128), cost 1.2)
+    turn = load_motion(shared_data / BANDAI / "dataset-2_walk-turn-left_normal_003.bvh")
+    fa, fb = _features_bruteforce(m), _features_bruteforce(turn)
+    w = round(0.2 / m.frame_time) + 1
+    na, nb = len(fa) - w + 1, len(fb) - w + 1
+    d = ((fa[:, None] - fb[None]) ** 2).sum(-1)
+    cost = sum(d[k : k + na, k : k + nb] for k in range(w)) / w
+    bi, bj = np.unravel_index(np.argmin(cost), cost.shape)
+    got = T.find_transition(m, turn)
+    assert got[:2] == (bi, bj) and got[2] == pytest.approx(cost[bi, bj], rel=1e-6)
+    assert got[2] < 0.05
+
+
+def test_find_transition_blocks_equal_unblocked(bandai):
+    a, b = bandai[0][:90], bandai[1][:70]
+    full = T.find_transition(a, b, block_rows=10**6)
+    for blk in (1, 3, 7):
+        assert T.find_transition(a, b, block_rows=blk) == full
+    with pytest.raises(MotionError, match="block_rows"):
+        T.find_transition(a, b, block_rows=0)
 
 
 def test_find_transition_clip_range_and_frame_rates(bandai):

@@ -54,7 +54,7 @@ from .body import body_root
 from .clip import PoseArrays
 from .errors import MotionError, ParseError
 from .interpolation import interpolate
-from .kinematics import forward_kinematics_arrays
+from .kinematics import end_site_positions, forward_kinematics_arrays
 from .motion import Motion, Posture
 from .rotations import (
     matrix_to_quat,
@@ -812,19 +812,88 @@ def crossfade(
 # ------------------------------------------------------------------------------------------
 
 
+def _subtree(sk: Skeleton, root: int) -> NDArray[np.int64]:
+    """Joint ``root`` and its descendants, in joint order (parents come before children)."""
+    inside = np.zeros(len(sk), dtype=bool)
+    inside[root] = True
+    for j in range(root + 1, len(sk)):
+        p = int(sk.parents[j])
+        if p >= 0 and inside[p]:
+            inside[j] = True
+    return np.nonzero(inside)[0]
+
+
 def _pose_features(m: Motion, info: _Body, velocity_scale: float) -> NDArray[np.float64]:
-    """``(F, 6 J)`` joint positions in each frame's ground frame (body on the ground plane,
-    facing +Z) and their world velocities turned into that frame (times ``velocity_scale``
-    seconds), divided by the body's height."""
+    """``(F, 6 (J_b + E_b))`` positions of the body's joints (the body joint
+    :func:`animkit.body.body_root` and its descendants, ``J_b``) and of the end sites under
+    them (``E_b``) in each frame's ground frame (body on the ground plane, facing +Z), and
+    their world velocities turned into that frame (times ``velocity_scale`` seconds), divided
+    by the body's height. Joints above the body (Bandai's static ``joint_Root``) are left
+    out: they say where the body is, not its pose."""
+    sk = m.skeleton
     arr = PoseArrays(m.rotations, m.root_positions, m.translations, m.scales)
-    g, h = ground_frames(m.skeleton, arr, info.body, info.fwd)
-    pos = forward_kinematics_arrays(m.skeleton, *arr).positions
+    g, h = ground_frames(sk, arr, info.body, info.fwd)
+    fr = forward_kinematics_arrays(sk, *arr)
+    joints = _subtree(sk, info.body)
+    pos = fr.positions[:, joints]
+    if sk.num_end_sites:
+        es = np.isin(sk.end_site_parents, joints)
+        if es.any():
+            pos = np.concatenate([pos, end_site_positions(sk, fr)[:, es]], axis=1)
     yinv = yaw_quaternions(-h)[:, None]
     local = quat_apply(yinv, pos - g[:, None])
     vel = quat_apply(yinv, np.gradient(pos, m.frame_time, axis=0)) * velocity_scale
-    scale = max(m.skeleton.height(), 1e-12)
+    scale = max(sk.height(), 1e-12)
     f = len(m)
     return np.concatenate([local.reshape(f, -1), vel.reshape(f, -1)], axis=1) / scale
+
+
+_BLOCK_ENTRIES = 4_000_000
+
+
+def _block_rows(block_rows: Any, w: int, nb: int) -> int:
+    if block_rows is None:
+        return max(1, _BLOCK_ENTRIES // max(nb, 1) - w)
+    if isinstance(block_rows, bool) or not isinstance(block_rows, (int, np.integer)):
+        raise MotionError(f"find_transition: block_rows must be an integer, got {block_rows!r}")
+    if block_rows < 1:
+        raise MotionError(f"find_transition: block_rows must be >= 1, got {block_rows}")
+    return int(block_rows)
+
+
+def _window_costs(
+    fa: NDArray[np.float64], fb: NDArray[np.float64], w: int, block: int
+) -> tuple[int, int, float]:
+    """The ``(i, j, cost)`` of the smallest windowed cost (mean over ``k < w`` of
+    ``|fa[i + k] - fb[j + k]|^2``), computed ``block`` window rows at a time: memory
+    ``O((block + w) nb)`` instead of ``O(na nb)``; ties go to the first in row-major order,
+    as one ``argmin`` over the full matrix; the returned cost is recomputed from the
+    feature differences at that pair."""
+    na, nb = len(fa) - w + 1, len(fb) - w + 1
+    sb = np.einsum("ij,ij->i", fb, fb)
+    best = (0, 0, math.inf)
+    for r0 in range(0, na, block):
+        r1 = min(r0 + block, na)
+        sub = fa[r0 : r1 + w - 1]
+        d = sub @ fb.T  # |x - y|^2 = |x|^2 + |y|^2 - 2 x.y, in place
+        d *= -2.0
+        d += np.einsum("ij,ij->i", sub, sub)[:, None]
+        d += sb[None, :]
+        np.maximum(d, 0.0, out=d)
+        m = r1 - r0
+        cost = np.array(d[:m, :nb])
+        for k in range(1, w):
+            cost += d[k : k + m, k : k + nb]
+        cost /= w
+        i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+        c = float(cost[i, j])
+        if c < best[2]:
+            best = (int(i) + r0, int(j), c)
+    # the cost at the chosen pair from the differences themselves: no cancellation, and the
+    # same whatever the block size (the matrix products round differently per block shape)
+    i, j = best[0], best[1]
+    diff = fa[i : i + w] - fb[j : j + w]
+    return i, j, float(np.einsum("ij,ij->", diff, diff) / w)
 
 
 def _frames_of(c: Clip) -> tuple[Motion, int]:
@@ -842,6 +911,7 @@ def find_transition(
     *,
     window: float = 0.2,
     velocity_scale: float = 0.1,
+    block_rows: int | None = None,
 ) -> tuple[int, int, float]:
     """The best transition pair ``(frame_a, frame_b, cost)`` by windowed pose distance.
 
@@ -858,6 +928,9 @@ def find_transition(
         a, b: Motions or :class:`Clip` (their used ranges).
         window: seconds (``W = round(window / a.frame_time) + 1`` frames, at least 1).
         velocity_scale: seconds that weigh velocities against positions.
+        block_rows: window rows of the cost matrix computed at a time (default: about
+            4 million cost entries per block, ~32 MB per array); the result does not depend
+            on it, the memory is ``O((block_rows + W) nb)``, not ``O(na nb)``.
 
     Returns:
         ``frame_a``, ``frame_b`` (frame indices of ``a.motion`` / ``b.motion``: a's frames
@@ -878,6 +951,12 @@ def find_transition(
     if abs(fb_time - ft) > 1e-9 * ft:
         nb = _grid_count(mb.duration, ft)
         mb = mb.sample(np.arange(nb) * ft)
+    span = min(ma.duration, mb.duration)
+    if win > span + 0.5 * ft:
+        raise MotionError(
+            f"find_transition: window of {win:.6g} s is longer than a ({len(ma)} frames, "
+            f"{ma.duration:.6g} s) or b ({len(mb)} frames, {mb.duration:.6g} s)"
+        )
     w = max(round(win / ft) + 1, 1)
     if w > len(ma) or w > len(mb):
         raise MotionError(
@@ -886,19 +965,9 @@ def find_transition(
         )
     fa = _pose_features(ma, _Body(ma), vs)
     fb = _pose_features(mb, _Body(mb), vs)
-    d = fa @ fb.T  # |x - y|^2 = |x|^2 + |y|^2 - 2 x.y, in place
-    d *= -2.0
-    d += np.einsum("ij,ij->i", fa, fa)[:, None]
-    d += np.einsum("ij,ij->i", fb, fb)[None, :]
-    np.maximum(d, 0.0, out=d)
-    na, nb = len(fa) - w + 1, len(fb) - w + 1
-    cost = np.array(d[:na, :nb])
-    for k in range(1, w):
-        cost += d[k : k + na, k : k + nb]
-    cost /= w
-    i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    i, j, cost = _window_costs(fa, fb, w, _block_rows(block_rows, w, len(fb)))
     jb = round(j * ft / fb_time) if abs(fb_time - ft) > 1e-9 * ft else int(j)
-    return int(i) + ia, jb + ib, float(cost[i, j])
+    return i + ia, jb + ib, cost
 
 
 # ------------------------------------------------------------------------------------------

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import pickle
+import time
 
 import numpy as np
 import pytest
@@ -744,3 +745,39 @@ def test_sequencer_bad_input(walk, run, bandai):
         s.step(float("nan"))
     with pytest.raises(MotionError, match="dt"):
         s.step(-0.1)
+
+
+@pytest.mark.parametrize(
+    "mode, align",
+    [("transition", "facing"), ("inertialization", "root"), ("connection", "segment:left_foot")],
+)
+def test_sequencer_long_step_skips_repeats(walk, run, mode, align):
+    """One long step equals the same time in small steps (each repeat switched one by one:
+    the oracle), and a huge step is fast (the old loop: ~6 s for step(1e6), every later
+    step as slow)."""
+    clips = _clips(walk, run)
+    s_long = T.Sequencer(clips, mode=mode, align=align)
+    s_small = T.Sequencer(clips, mode=mode, align=align)
+    for s in (s_long, s_small):
+        s.queue(1)
+    s_long.step(40.0)
+    for _ in range(160):
+        s_small.step(0.25)
+    assert s_long.time == s_small.time == 40.0
+    assert s_long.state == s_small.state and s_long.current_index == s_small.current_index
+    assert s_long.weight == pytest.approx(s_small.weight, abs=1e-9)
+    p_long, p_small = s_long.posture().joint_positions(), s_small.posture().joint_positions()
+    assert np.abs(p_long - p_small).max() < 1e-6 * max(np.abs(p_small).max(), 1.0)
+    assert np.abs(p_small[:, [0, 2]]).max() > 10 * walk.skeleton.height()  # it did walk on
+
+    s = T.Sequencer(clips, mode=mode, align=align)
+    t0 = time.perf_counter()
+    p = s.step(1e6)
+    p2 = s.step(1 / 30)
+    assert time.perf_counter() - t0 < 1.0
+    assert np.isfinite(p.joint_positions()).all() and np.isfinite(p2.joint_positions()).all()
+    assert s.time == pytest.approx(1e6 + 1 / 30)
+    with pytest.raises(MotionError, match="MAX_STEP"):
+        s.step(2 * T.Sequencer.MAX_STEP)
+    with pytest.raises(MotionError, match="dt"):
+        s.step(float("inf"))

@@ -1171,6 +1171,7 @@ def inertialize(
 # ------------------------------------------------------------------------------------------
 
 _MODES = ("transition", "connection", "inertialization")
+_MAX_STEP = 1e7  # seconds (about 116 days): the longest single Sequencer.step
 
 
 class _Playing:
@@ -1213,6 +1214,9 @@ class Sequencer:
     Clips may be :class:`Clip` or Motions (a Motion becomes ``Clip(motion)``); all on one
     skeleton.
     """
+
+    MAX_STEP: float = _MAX_STEP
+    """The longest ``dt`` one :meth:`step` accepts (1e7 seconds, about 116 days)."""
 
     def __init__(
         self,
@@ -1401,18 +1405,69 @@ class Sequencer:
             self._state = "transition"
             self._span = self._settle
 
+    def _skip_repeats(self) -> None:
+        """With nothing queued, jump over whole repeats of the current clip that are due,
+        leaving the last two switches to :meth:`_do_switch` (so ``previous``, the state and
+        an inertialization offset are set as usual). Each repeat places the clip by the same
+        rigid transform ``D`` relative to the previous placement (the alignments are
+        equivariant: ``P_{n+1} = P_n o D``), so ``K`` repeats are ``P o D^K``, by squaring
+        (``O(log K)`` quaternion products)."""
+        cur = self._cur
+        lead = self._lead(cur.clip)
+        if self._queue or lead <= 0:
+            return
+        k = math.floor((self._time - cur.start) / lead) - 2
+        if k < 1:
+            return
+        info = self._info[cur.index]
+        ident = np.array([1.0, 0.0, 0.0, 0.0])
+        c = cur.clip
+        at = c.sample_arrays([c.begin + lead])
+        src = c.sample_arrays([c.begin])
+        rq, rt = _alignment(info, at, src, self._align, info.fwd)
+        # (q, d) o (r, t) = (q r, q t + d); D^k by binary powers
+        pq, pd = np.array(cur.q, dtype=np.float64), np.array(cur.d, dtype=np.float64)
+        bq, bt = np.asarray(rq, dtype=np.float64), np.asarray(rt, dtype=np.float64)
+        acc_q, acc_t = ident, np.zeros(3)
+        n = k
+        while n:
+            if n & 1:
+                acc_q, acc_t = quat_mul(acc_q, bq), quat_apply(acc_q, bt) + acc_t
+            bq, bt = quat_mul(bq, bq), quat_apply(bq, bt) + bt
+            n >>= 1
+        acc_q = acc_q / np.linalg.norm(acc_q)
+        q = quat_mul(pq, acc_q)
+        self._cur = _Playing(
+            cur.index, c, q / np.linalg.norm(q), quat_apply(pq, acc_t) + pd, cur.start + k * lead
+        )
+
     def step(self, dt: float) -> Posture:
-        """Advance the stream by ``dt`` seconds (>= 0, finite) and return the posture."""
+        """Advance the stream by ``dt`` seconds and return the posture.
+
+        ``dt`` must be finite, ``>= 0`` and at most :attr:`MAX_STEP` (1e7 s, about 116 days); a
+        long ``dt`` skips whole repeats of the current clip at once (the cost does not grow
+        with ``dt``), the queued clips each still play their part.
+
+        Raises:
+            MotionError: ``dt`` NaN, infinite, negative or above :attr:`MAX_STEP`.
+        """
         dt = _finite(dt, "Sequencer.step: dt")
         if dt < 0:
             raise MotionError(f"Sequencer.step: dt must be >= 0, got {dt}")
+        if dt > self.MAX_STEP:
+            raise MotionError(
+                f"Sequencer.step: dt = {dt:.6g} s is above the maximum step of "
+                f"{self.MAX_STEP:.0f} s (Sequencer.MAX_STEP)"
+            )
         self._time += dt
-        # switches due by now (several for a long dt)
-        for _ in range(10000):
+        # switches due by now (several for a long dt): the queued clips one by one, then the
+        # repeats of the last one skipped in O(log) (at most three switches after that)
+        while True:
             if self._state == "transition" and self._time - self._switch >= self._span:
                 self._state = "next"  # an inertialization offset keeps decaying
             lead = self._lead(self._cur.clip)
             if self._time - self._cur.start >= lead and lead > 0:
+                self._skip_repeats()
                 self._do_switch()
                 continue
             break

@@ -781,3 +781,106 @@ def test_sequencer_long_step_skips_repeats(walk, run, mode, align):
         s.step(2 * T.Sequencer.MAX_STEP)
     with pytest.raises(MotionError, match="dt"):
         s.step(float("inf"))
+
+
+def _rotvec_offsets(m, ref, k0):
+    """(F, J, 3) rotation vectors of m's rotations times ref's inverse from frame k0 (scipy)."""
+    ra = Rotation.from_quat(_xyzw(m.rotations[k0:]).reshape(-1, 4))
+    rb = Rotation.from_quat(_xyzw(ref.rotations[k0:]).reshape(-1, 4))
+    return (ra * rb.inv()).as_rotvec().reshape(len(m) - k0, -1, 3)
+
+
+def _settle_oracle(x0, v0, hl, frac=0.01):
+    """Dense grid + brentq: R = max over joints of the peak |x_j(t)|, then the last time
+    any joint's |x_j(t)| crosses frac * R."""
+    y = 2 * math.log(2) / hl
+    bb = v0 + y * x0
+
+    def g(j, t):
+        return np.linalg.norm(x0[j] + bb[j] * t) * math.exp(-y * t)
+
+    t = np.linspace(0.0, 40 * hl, 40001)
+    gg = np.linalg.norm(x0[None] + bb[None] * t[:, None, None], axis=-1) * np.exp(-y * t)[:, None]
+    r = gg.max()
+    last = 0.0
+    for j in range(len(x0)):
+        above = np.nonzero(gg[:, j] > frac * r)[0]
+        if above.size:
+            k = above[-1]
+            root = brentq(lambda s, j=j: g(j, s) - frac * r, t[k], t[k + 1], xtol=1e-14)
+            last = max(last, root)
+    return last, r
+
+
+def test_spring_settle_time_per_joint_bandai(shared_data):
+    """The settle time covers every joint's offset, start velocity included (the old time
+    left LowerLeg_L, which overshoots from 0.5 to 2.07 deg, at 8% of its start)."""
+    loc = shared_data / BANDAI
+    a = load_motion(loc / "dataset-1_walk_active_002.bvh")
+    b = load_motion(loc / "dataset-2_walk-turn-left_normal_001.bvh")
+    hl, ft = 0.1, a.frame_time
+    m = T.inertialize(a, b, halflife=hl)
+    k0 = len(a) - 1
+    off = _rotvec_offsets(m, T.connect(a, b), k0)  # the offset added to the aligned b
+    y = 2 * math.log(2) / hl
+    x0 = off[0]
+    v0 = (off[1] * math.exp(y * ft) - x0) / ft - y * x0  # from x(t) e^{yt} = x0 + (v0 + y x0) t
+    tt = np.arange(40)[:, None, None] * ft
+    model = (x0 + (v0 + y * x0) * tt) * np.exp(-y * tt)
+    assert np.abs(model - off[:40]).max() < 1e-6  # the offsets are that spring
+    got = T.spring_settle_time(hl, x0=x0, v0=v0)
+    ref, peak = _settle_oracle(x0, v0, hl)
+    assert got == pytest.approx(ref, rel=1e-6)
+    ang = np.linalg.norm(off, axis=-1)  # (F, J) measured on the motion
+    after = np.arange(len(ang)) * ft >= got
+    assert ang[after].max() <= 0.01 * peak * (1 + 1e-6)
+    assert ang[(np.arange(len(ang)) * ft < got)].max(axis=1)[-1] > 0.009 * peak  # tight
+    # a single joint starting at 0 with a rate: its own peak is the reference
+    v = np.array([[0.0, 2.0, 0.0]])
+    t1, _ = _settle_oracle(np.zeros((1, 3)), v, hl)
+    assert T.spring_settle_time(hl, x0=np.zeros((1, 3)), v0=v) == pytest.approx(t1, rel=1e-6)
+    assert T.spring_settle_time(hl, x0=np.zeros((2, 3)), v0=np.zeros((2, 3))) == 0.0
+    with pytest.raises(MotionError, match="x0"):
+        T.spring_settle_time(hl, x0=np.zeros((2, 3)), v0=np.zeros((3, 3)))
+
+
+def test_sequencer_inertialization_state_and_weight_per_joint(shared_data):
+    """The stream leaves "transition" once every joint's offset stays below 1% of the
+    largest peak (rotations and positions each against their own), and ``weight`` is 0.99
+    there (measured against the same stream with the offset gone at once: halflife 1e-9)."""
+    loc = shared_data / BANDAI
+    clips = [
+        load_motion(loc / "dataset-1_walk_active_002.bvh"),
+        load_motion(loc / "dataset-2_walk-turn-left_normal_001.bvh"),
+    ]
+    s = T.Sequencer(clips, mode="inertialization", halflife=0.1)
+    s0 = T.Sequencer(clips, mode="inertialization", halflife=1e-9)
+    s.queue(1)
+    s0.queue(1)
+    dt = 1 / 120
+    rows = []
+    while s.current_index == 0 or s.clip_time < 1.0:
+        p, p0 = s.step(dt), s0.step(dt)
+        if s.current_index == 1:
+            r = (
+                Rotation.from_quat(_xyzw(p.rotations))
+                * Rotation.from_quat(_xyzw(p0.rotations)).inv()
+            )
+            dp = np.concatenate(
+                [[p.root_position - p0.root_position], p.translations - p0.translations]
+            )
+            rows.append((s.clip_time, s.state, s.weight, r.magnitude(), np.linalg.norm(dp, axis=1)))
+    t = np.array([r[0] for r in rows])
+    w = np.array([r[2] for r in rows])
+    ang = np.array([r[3] for r in rows])  # (steps, J) radians
+    pos = np.array([r[4] for r in rows])  # (steps, 1 + J) units
+    frac = np.maximum(ang.max(axis=1) / ang.max(), pos.max(axis=1) / pos.max())
+    inside = np.array([r[1] == "transition" for r in rows])
+    assert inside[0] and not inside[-1] and np.all(np.diff(inside.astype(int)) <= 0)
+    assert frac[~inside].max() <= 0.0102  # per joint, against the largest peak
+    assert frac[inside][-1] > 0.008  # it does not wait much longer
+    wt = w[inside]
+    assert np.all(np.diff(wt) >= -1e-12) and 0 <= wt[0] < 0.2 and wt[-1] < 0.99
+    assert wt[-1] > 0.985 and np.all(w[~inside] == 1.0)
+    assert np.all(1 - wt >= frac[inside] * 0.98)  # what is left to come
+    assert t[inside][-1] > T.spring_settle_time(0.1)  # the offsets' rates count: later

@@ -1014,19 +1014,154 @@ def polynomial_decay(x0: ArrayLike, v0: ArrayLike, t: ArrayLike, duration: float
     return np.where(t < T, x, 0.0)
 
 
-def spring_settle_time(halflife: float, fraction: float = 0.01) -> float:
-    """Seconds until ``(1 + y t) e^{-y t}`` (the spring's offset with no start velocity)
-    falls to ``fraction`` (``y = 2 ln 2 / halflife``), by Newton's method on ``u = y t``."""
-    y = 2.0 * math.log(2.0) / halflife
-    u = 1.0 - math.log(fraction) + math.log(1.0 - math.log(fraction))  # a start above the root
+def _spring_rows(x0: ArrayLike, v0: ArrayLike, what: str) -> tuple[NDArray, NDArray]:
+    x = np.asarray(x0, dtype=np.float64)
+    v = np.asarray(v0, dtype=np.float64)
+    if x.shape != v.shape:
+        raise MotionError(f"{what}: x0 {x.shape} and v0 {v.shape} must have the same shape")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+        raise MotionError(f"{what}: x0 and v0 must be finite")
+    if x.ndim == 0:
+        x, v = x.reshape(1, 1), v.reshape(1, 1)
+    elif x.ndim == 1:
+        x, v = x[:, None], v[:, None]
+    else:
+        x, v = x.reshape(-1, x.shape[-1]), v.reshape(-1, v.shape[-1])
+    return x, v
+
+
+def _spring_envelope(a_: NDArray, b_: NDArray, u: float) -> NDArray:
+    """Per row, ``max over s >= u`` of ``|A + B s| e^{-s}`` (``(R, D)`` rows ``A``, ``B``;
+    the spring ``x(t) = (x0 + (v0 + y x0) t) e^{-y t}`` is this with ``s = y t``, ``A = x0``,
+    ``B = x0 + v0 / y``). ``|A + B s|^2 e^{-2s} = (a + 2 b s + c s^2) e^{-2s}`` has its
+    critical points at the roots of ``c s^2 + (2 b - c) s + (a - b) = 0`` (at most two), so
+    the maximum is at ``u`` or at a root after it."""
+    a = np.einsum("ij,ij->i", a_, a_)
+    b = np.einsum("ij,ij->i", a_, b_)
+    c = np.einsum("ij,ij->i", b_, b_)
+
+    def g(s: NDArray) -> NDArray:
+        return np.sqrt(np.maximum(a + 2.0 * b * s + c * s * s, 0.0)) * np.exp(-s)
+
+    best = g(np.full_like(a, u))
+    qa, qb, qc = c, 2.0 * b - c, a - b
+    disc = qb * qb - 4.0 * qa * qc
+    ok = (qa > 0) & (disc >= 0)
+    sq = np.sqrt(np.where(ok, disc, 0.0))
+    den = np.where(ok, 2.0 * qa, 1.0)
+    for r in ((-qb - sq) / den, (-qb + sq) / den):
+        use = ok & (r > u)
+        best = np.where(use, np.maximum(best, g(np.where(use, r, u))), best)
+    return best
+
+
+class _Settle:
+    """The offset envelope of a set of spring offsets, in groups of rows (each group its
+    own units: rotation vectors, positions). ``remaining(t)``: the largest, over groups, of
+    ``max over rows and t' >= t of |x(t')|`` divided by that group's peak ``max over rows
+    and t' >= 0``; non-increasing from 1 at ``t = 0`` to 0."""
+
+    __slots__ = ("groups", "y")
+
+    def __init__(self, groups: list[tuple[NDArray, NDArray]], halflife: float) -> None:
+        self.y = 2.0 * math.log(2.0) / halflife
+        self.groups = []
+        for x, v in groups:
+            if x.size == 0:
+                continue
+            a_, b_ = x, x + v / self.y
+            peak = float(_spring_envelope(a_, b_, 0.0).max())
+            if peak > 0:
+                self.groups.append((a_, b_, peak))
+
+    def remaining(self, t: float) -> float:
+        u = max(t, 0.0) * self.y
+        return max(
+            (float(_spring_envelope(a_, b_, u).max()) / pk for a_, b_, pk in self.groups),
+            default=0.0,
+        )
+
+    def settle_time(self, fraction: float) -> float:
+        if not self.groups:
+            return 0.0
+        lo, hi = 0.0, 1.0 / self.y
+        while self.remaining(hi) > fraction:  # the envelope falls at least like u^1 e^-u
+            lo, hi = hi, 2.0 * hi
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if self.remaining(mid) > fraction:
+                lo = mid
+            else:
+                hi = mid
+            if hi - lo <= 1e-13 * hi:
+                break
+        return hi
+
+
+def spring_settle_time(
+    halflife: float,
+    fraction: float = 0.01,
+    *,
+    x0: ArrayLike | None = None,
+    v0: ArrayLike | None = None,
+) -> float:
+    """Seconds after which the critically damped spring's offset (:func:`spring_decay`,
+    ``y = 2 ln 2 / halflife``) stays below ``fraction`` of its reference, for good.
+
+    * Without ``x0``/``v0``: the offset with no start velocity, ``(1 + y t) e^{-y t}`` of
+      its start (Newton's method on ``u = y t``; 4.79 halflives for 1%).
+    * With ``x0`` and ``v0`` (the same shape: ``(J, D)`` one ``D``-vector per joint, e.g.
+      rotation vectors ``(J, 3)``; ``(J,)`` scalars): the velocity counts, and an offset that
+      overshoots (a joint starting near 0 with a large rate) is covered. The reference is
+      the largest offset magnitude any joint reaches, ``R = max_j max_{t >= 0} |x_j(t)|``
+      (the peak, not the start); the time returned is the smallest ``T`` with
+      ``|x_j(t)| <= fraction * R`` for every joint ``j`` and every ``t >= T``. Exact (the
+      peaks of ``|A + B t| e^{-y t}`` are roots of a quadratic), then bisection to 1e-13
+      relative. 0 when every offset is 0.
+
+    Raises:
+        MotionError: ``halflife`` not > 0, ``fraction`` not in (0, 1), ``x0``/``v0`` of
+            different shapes or not finite.
+    """
+    hl = _finite(halflife, "spring_settle_time: halflife")
+    if hl <= 0:
+        raise MotionError(f"spring_settle_time: halflife must be > 0, got {hl}")
+    fr = float(fraction)
+    if not 0.0 < fr < 1.0:
+        raise MotionError(f"spring_settle_time: fraction must be in (0, 1), got {fraction!r}")
+    if x0 is not None or v0 is not None:
+        if x0 is None or v0 is None:
+            raise MotionError("spring_settle_time: give both x0 and v0 (or neither)")
+        x, v = _spring_rows(x0, v0, "spring_settle_time")
+        return _Settle([(x, v)], hl).settle_time(fr)
+    y = 2.0 * math.log(2.0) / hl
+    u = 1.0 - math.log(fr) + math.log(1.0 - math.log(fr))  # a start above the root
     for _ in range(50):
-        f = math.log1p(u) - u - math.log(fraction)
+        f = math.log1p(u) - u - math.log(fr)
         u_new = u - f / (1.0 / (1.0 + u) - 1.0)
         if abs(u_new - u) < 1e-13:
             u = u_new
             break
         u = u_new
     return u / y
+
+
+_SETTLE_FRACTION = 0.01
+
+
+def _inertial_envelope(offsets: tuple, halflife: float) -> _Settle:
+    """The settle envelope of inertialization offsets ``(x_rot, v_rot, x_root, v_root, x_tr,
+    v_tr)``: rotation vectors per joint (radians) one group, the root position and the
+    translations (the motion's units) the other."""
+    x_rot, v_rot, x_root, v_root, x_tr, v_tr = offsets[:6]
+    xp, vp = np.asarray(x_root).reshape(1, 3), np.asarray(v_root).reshape(1, 3)
+    if x_tr is not None:
+        xp = np.concatenate([xp, np.asarray(x_tr).reshape(-1, 3)])
+        vp = np.concatenate([vp, np.asarray(v_tr).reshape(-1, 3)])
+    return _Settle(
+        [(np.asarray(x_rot).reshape(-1, 3), np.asarray(v_rot).reshape(-1, 3)), (xp, vp)],
+        halflife,
+    )
 
 
 def _local_offsets(pa: PoseArrays, pb: PoseArrays, ft: float, tr: bool):
@@ -1068,9 +1203,10 @@ def inertialize(
     rotation vector of ``qa qb^-1``, root position, animated translations) with its rate
     from one-frame finite differences, and added to b, decaying:
 
-    * ``"spring"``: :func:`spring_decay` (critically damped, ``halflife`` seconds; below 1%
-      of the start offset after :func:`spring_settle_time`, about 4.79 halflives when the
-      rate is 0);
+    * ``"spring"``: :func:`spring_decay` (critically damped, ``halflife`` seconds): every
+      joint's rotation offset stays below 1% of the largest one any joint reaches (its peak,
+      start velocity included) after :func:`spring_settle_time` with that switch's ``x0``
+      and ``v0`` (4.79 halflives when every rate is 0; later when a joint overshoots);
     * ``"polynomial"``: :func:`polynomial_decay` (Bollo's quintic), zero at ``duration``
       (default 0.3 s);
     * ``"dead_blending"``: a extrapolated from ``at`` with its last velocities (angular and
@@ -1201,13 +1337,17 @@ class Sequencer:
     Visible state (for callers and the viewer):
 
     * ``state``: ``"previous"`` while the first clip plays alone, ``"transition"`` while two
-      clips are blended (or an inertialization offset decays, until below 1%), ``"next"``
-      while the clip that came in plays alone (until its own switch);
+      clips are blended (or an inertialization offset decays: until every joint's offset
+      stays below 1% of the largest peak offset, as :func:`spring_settle_time` with the
+      switch's offsets and rates; rotations and positions each against their own peak),
+      ``"next"`` while the clip that came in plays alone (until its own switch);
     * ``previous`` (the clip left at the last switch, or None), ``current`` (the clip whose
       time runs: the incoming one during a transition), ``pending`` (the queued clip that comes
       next, or None: then ``current`` repeats), ``weight`` (the incoming clip's weight: 0 in
-      ``"previous"``, ramping in ``"transition"``, 1 in ``"next"``), ``clip_time`` (seconds
-      since ``current``'s begin), ``time`` (stream seconds);
+      ``"previous"``, ramping in ``"transition"``, 1 in ``"next"``; for inertialization
+      ``1 - r(t)``, ``r(t)`` the largest offset still to come over the peak, so it rises
+      monotonically from 0 and is 0.99 where the state leaves ``"transition"``),
+      ``clip_time`` (seconds since ``current``'s begin), ``time`` (stream seconds);
     * :meth:`timeline`: ``(clip index, start, end, blend_in, blend_out)`` in stream time for
       the previous, current and upcoming clips.
 
@@ -1242,7 +1382,7 @@ class Sequencer:
         self._mode = mode
         self._align = align
         self._halflife = hl
-        self._settle = spring_settle_time(hl)
+        self._envelope: _Settle | None = None  # the inertialization offset's envelope
         self._sk = cl[0].skeleton
         self._info = [_Body(c.motion, cl[0].skeleton) for c in cl]  # per instance, no global cache
         self._queue: list[int] = []
@@ -1337,9 +1477,10 @@ class Sequencer:
         if self._state == "next":
             return 1.0
         e = self._time - self._switch
-        if self._mode == "inertialization" or self._inert is not None:
-            y = 2.0 * math.log(2.0) / self._halflife
-            return float(1.0 - (1.0 + y * e) * math.exp(-y * e))
+        if self._envelope is not None:
+            return float(min(max(1.0 - self._envelope.remaining(e), 0.0), 1.0))
+        if self._inert is not None:  # no offset at all
+            return 1.0
         return float(smoothstep(e / self._span)) if self._span > 0 else 1.0
 
     def _lead(self, c: Clip) -> float:
@@ -1388,6 +1529,7 @@ class Sequencer:
         self._cur = _Playing(i, nxt, q, d, cur.start + lead)
         self._switch = self._cur.start
         self._inert = None
+        self._envelope = None
         if self._mode == "connection":
             self._state = "next"
             self._span = 0.0
@@ -1402,8 +1544,9 @@ class Sequencer:
             pa = _full_arrays(self._sk, pa, 2, tr, False)
             pb = _full_arrays(self._sk, pb, 2, tr, False)
             self._inert = _local_offsets(pa, pb, ft, tr)[:6]
+            self._envelope = _inertial_envelope(self._inert, self._halflife)
             self._state = "transition"
-            self._span = self._settle
+            self._span = self._envelope.settle_time(_SETTLE_FRACTION)
 
     def _skip_repeats(self) -> None:
         """With nothing queued, jump over whole repeats of the current clip that are due,

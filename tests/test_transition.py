@@ -884,3 +884,30 @@ def test_sequencer_inertialization_state_and_weight_per_joint(shared_data):
     assert wt[-1] > 0.985 and np.all(w[~inside] == 1.0)
     assert np.all(1 - wt >= frac[inside] * 0.98)  # what is left to come
     assert t[inside][-1] > T.spring_settle_time(0.1)  # the offsets' rates count: later
+
+
+def test_bad_input_named_review(walk, run):
+    """Review findings: each a MotionError naming the argument (no OverflowError, no
+    300-digit frame count, no "Clip: motion ..." for a or b)."""
+    one = walk[:1]
+    for f, name in ((T.connect, "connect"), (T.crossfade, "crossfade"), (T.inertialize, "inert")):
+        with pytest.raises(MotionError, match=rf"{name}\w*: a must have at least two frames"):
+            f(one, run)
+        with pytest.raises(MotionError, match=rf"{name}\w*: b must have at least two frames"):
+            f(walk, one)
+    with pytest.raises(MotionError, match=r"Sequencer clips\[1\] must have at least two"):
+        T.Sequencer([walk, one])
+    with pytest.raises(MotionError, match=r"inertialize: duration .* longer than b"):
+        T.inertialize(walk, run, method="polynomial", duration=1e300)
+    with pytest.raises(MotionError, match=r"inertialize: duration .* longer than b"):
+        T.inertialize(walk, run, method="dead_blending", duration=run.duration + 1.0)
+    with pytest.raises(MotionError, match=r"window of 1e\+300 s") as exc:
+        T.find_transition(walk, run, window=1e300)
+    assert len(str(exc.value)) < 200
+    with pytest.raises(MotionError, match="key_times must be 1-D"):
+        T.Clip(walk, key_times=[[0.1, 0.2], [0.3, 0.4]])
+    # the quintic itself with a huge duration: finite, x0 + v0 t to first order (its Taylor
+    # series at t = 0: x0, v0, a0 / 2 t^2 with a0 -> 0 as T -> inf)
+    t = np.array([0.0, 0.5, 1.0])
+    x = T.polynomial_decay(0.7, -1.3, t, 1e300)
+    np.testing.assert_allclose(x, 0.7 - 1.3 * t, rtol=1e-12)

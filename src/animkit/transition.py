@@ -237,9 +237,12 @@ class Clip:
         if not bi < bo:
             raise MotionError(f"Clip blend_in ({bi}) must be before blend_out ({bo})")
         try:
-            kt = np.array(key_times, dtype=np.float64).reshape(-1)
+            kt = np.array(key_times, dtype=np.float64)
         except (TypeError, ValueError):
             raise MotionError("Clip key_times must be a sequence of numbers") from None
+        if kt.ndim > 1:
+            raise MotionError(f"Clip key_times must be 1-D (K,) seconds, got shape {kt.shape}")
+        kt = kt.reshape(-1)
         if not np.all(np.isfinite(kt)):
             raise MotionError("Clip key_times must be finite")
         if kt.size and (np.any(np.diff(kt) < 0) or kt[0] < b - tol or kt[-1] > e + tol):
@@ -504,6 +507,8 @@ def _as_clip(x: Any, what: str) -> Clip:
     if isinstance(x, Clip):
         return x
     if isinstance(x, Motion):
+        if x.num_frames < 2:
+            raise MotionError(f"{what} must have at least two frames, got {x.num_frames}")
         return Clip(x)
     raise MotionError(f"{what} must be a Motion or a transition.Clip, got {type(x).__name__}")
 
@@ -1005,12 +1010,11 @@ def polynomial_decay(x0: ArrayLike, v0: ArrayLike, t: ArrayLike, duration: float
     v0 = np.asarray(v0, dtype=np.float64)
     if T <= 0:
         return np.zeros(np.broadcast_shapes(t.shape, x0.shape))
-    a0 = (-8.0 * v0 * T - 20.0 * x0) / T**2
-    A = -(a0 * T**2 + 6.0 * v0 * T + 12.0 * x0) / (2.0 * T**5)
-    B = (3.0 * a0 * T**2 + 16.0 * v0 * T + 30.0 * x0) / (2.0 * T**4)
-    C = -(3.0 * a0 * T**2 + 12.0 * v0 * T + 20.0 * x0) / (2.0 * T**3)
+    # Bollo's quintic factors as (1 - s)^4 (x0 (1 + 4 s) + v0 t), s = t / T: no powers of T
+    # (no overflow for a long duration) and the zeros at s = 1 exact
     tc = np.minimum(t, T)
-    x = ((((A * tc + B) * tc + C) * tc + 0.5 * a0) * tc + v0) * tc + x0
+    s = tc / T
+    x = (1.0 - s) ** 4 * (x0 * (1.0 + 4.0 * s) + v0 * tc)
     return np.where(t < T, x, 0.0)
 
 
@@ -1217,8 +1221,9 @@ def inertialize(
     switch is on a's frame grid (``at`` rounded to the nearest frame after a's begin).
 
     Raises:
-        MotionError: different skeletons, ``at`` outside a's range or NaN, ``halflife`` or
-            ``duration`` not positive, an unknown method or alignment.
+        MotionError: different skeletons, a or b with fewer than two frames, ``at`` outside
+            a's range or NaN, ``halflife`` or ``duration`` not positive, ``duration`` longer
+            than b (``"polynomial"``, ``"dead_blending"``), an unknown method or alignment.
     """
     ca, cb = _pair(a, b, "inertialize")
     _check_align(align, ca.skeleton)
@@ -1232,6 +1237,11 @@ def inertialize(
     dur = _DEFAULT_FADE if duration is None else _finite(duration, "inertialize: duration")
     if dur <= 0:
         raise MotionError(f"inertialize: duration must be > 0, got {dur}")
+    if method != "spring" and dur > cb.duration + 1e-9:
+        raise MotionError(
+            f"inertialize: duration {dur:.6g} s is longer than b ({cb.duration:.6g} s): the "
+            f"{method} decay must end within b"
+        )
     if at is None:
         t_at = ca.blend_out if isinstance(a, Clip) else ca.end
     else:
@@ -1367,7 +1377,7 @@ class Sequencer:
         halflife: float = 0.1,
         start: int = 0,
     ) -> None:
-        cl = [_as_clip(c, f"clips[{i}]") for i, c in enumerate(clips)]
+        cl = [_as_clip(c, f"Sequencer clips[{i}]") for i, c in enumerate(clips)]
         if not cl:
             raise MotionError("Sequencer needs at least one clip")
         for i, c in enumerate(cl[1:], 1):

@@ -7,8 +7,11 @@ Sequencer's step, and junction figures (foot sliding, largest frame step) per me
   built-in walk and run at 30 fps looped to that length, 21 joints), best of 5;
 * find_transition between two Bandai Namco walks (22 joints, all frames), and on 3,000
   frames of each looped (a few-thousand-frame pair);
+* find_transition on 10,000 frames of each: time and peak traced memory (the cost matrix
+  is computed in blocks of rows: O(block x nb), not the full na x nb);
 * Sequencer.step for the built-in walk (21 joints), CMU 01_01's skeleton (31 joints) and the
-  Bandai walks (22 joints, the body under a static joint_Root), mean per step;
+  Bandai walks (22 joints, the body under a static joint_Root), mean per step; one step of
+  1e6 s (whole repeats skipped) plus the next step;
 * for the Bandai walk pairs: foot sliding (cm/s, :func:`animkit.contacts.foot_sliding`) of
   the inputs' clips and of the joined motions, and the largest joint step per frame at the
   junction relative to the inputs' own largest step.
@@ -24,6 +27,7 @@ one_core()
 import argparse  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
+import tracemalloc  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -54,6 +58,15 @@ def _step_time(clips, steps: int = 300) -> float:
     for _ in range(steps):
         s.step(dt)
     return (time.perf_counter() - t0) / steps
+
+
+def _long_step(clips) -> float:
+    """One step of a million seconds (whole repeats skipped) and the step after it."""
+    s = T.Sequencer(clips, mode="inertialization")
+    t0 = time.perf_counter()
+    s.step(1e6)
+    s.step(1.0 / 60.0)
+    return time.perf_counter() - t0
 
 
 def main(argv=None) -> int:
@@ -91,6 +104,15 @@ def main(argv=None) -> int:
         big1 = m1.sample(np.arange(3000) * m1.frame_time, mode="loop")
         t = best(lambda: T.find_transition(big0, big1), 1)
         rows.append(("find_transition (looped)", "3000 x 3000", t * 1e3, ""))
+        big0 = m0.sample(np.arange(10000) * m0.frame_time, mode="loop")
+        big1 = m1.sample(np.arange(10000) * m1.frame_time, mode="loop")
+        tracemalloc.start()
+        t0 = time.perf_counter()
+        T.find_transition(big0, big1)
+        t = time.perf_counter() - t0
+        peak = tracemalloc.get_traced_memory()[1] / 1e6
+        tracemalloc.stop()
+        rows.append((f"find_transition (peak {peak:.0f} MB)", "10000 x 10000", t * 1e3, ""))
 
     w = builtin_motion("walk")
     ft = w.frame_time
@@ -102,6 +124,7 @@ def main(argv=None) -> int:
         rows.append(("Sequencer.step CMU 01_01", "31 joints", _step_time([cc]) * 1e3, "< 1"))
         bc = [T.Clip.from_gait(m) for m in bandai]
         rows.append(("Sequencer.step Bandai", "22 joints", _step_time(bc) * 1e3, "< 1"))
+        rows.append(("Sequencer.step(1e6 s) Bandai", "22 joints", _long_step(bc) * 1e3, "< 50"))
 
     print(f"{'operation':34s} {'size':>14s} {'ms':>9s} {'target':>7s}")
     for label, size, ms, target in rows:

@@ -853,7 +853,7 @@ def _pose_features(m: Motion, info: _Body, velocity_scale: float) -> NDArray[np.
     return np.concatenate([local.reshape(f, -1), vel.reshape(f, -1)], axis=1) / scale
 
 
-_BLOCK_ENTRIES = 4_000_000
+_BLOCK_ENTRIES = 1_000_000
 
 
 def _block_rows(block_rows: Any, w: int, nb: int) -> int:
@@ -921,20 +921,23 @@ def find_transition(
     """The best transition pair ``(frame_a, frame_b, cost)`` by windowed pose distance.
 
     As in motion graphs (Kovar, Gleicher and Pighin 2002; Arikan and Forsyth 2002): every
-    frame's joint positions are taken in its own ground frame (the body on the ground plane,
-    facing +Z; so the distance ignores where the body is and which way it faces) together
-    with the joint velocities turned into that frame (scaled by ``velocity_scale`` seconds),
-    all divided by the body's height. The cost of the pair ``(i, j)`` is the mean over the
-    window's ``W`` frames of the squared feature distance between ``a[i + k]`` and
-    ``b[j + k]``, ``k = 0 .. W-1``: the distance matrix comes from batched array products and
-    the windows are summed along its diagonals.
+    frame's body points (the body joint :func:`animkit.body.body_root`, its descendants and
+    the end sites on them; joints above the body, such as Bandai's static ``joint_Root``,
+    are left out) are taken in its own ground frame (the body on the ground plane, facing
+    +Z; so the distance ignores where the body is and which way it faces: it is invariant
+    under a turn about +Y and a move on the ground) together with their velocities turned
+    into that frame (scaled by ``velocity_scale`` seconds), all divided by the body's height.
+    The cost of the pair ``(i, j)`` is the mean over the window's ``W`` frames of the squared
+    feature distance between ``a[i + k]`` and ``b[j + k]``, ``k = 0 .. W-1``: the distances
+    come from batched array products, a block of rows at a time, and the windows are summed
+    along the diagonals.
 
     Args:
         a, b: Motions or :class:`Clip` (their used ranges).
         window: seconds (``W = round(window / a.frame_time) + 1`` frames, at least 1).
         velocity_scale: seconds that weigh velocities against positions.
         block_rows: window rows of the cost matrix computed at a time (default: about
-            4 million cost entries per block, ~32 MB per array); the result does not depend
+            1 million cost entries per block, ~8 MB per array); the result does not depend
             on it, the memory is ``O((block_rows + W) nb)``, not ``O(na nb)``.
 
     Returns:

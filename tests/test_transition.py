@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import pickle
+import time
 
 import numpy as np
 import pytest
@@ -368,10 +369,32 @@ def test_crossfade_bad_input(walk, bandai):
 # ------------------------------------------------------------------------------------------
 
 
+def _body_points(m):
+    """World positions (F, P, 3) of the body joint, every joint with it among its ancestors
+    (found by walking up the parents) and the end sites on those joints."""
+    sk = m.skeleton
+    body = body_root(m)
+
+    def under(j):
+        while j >= 0:
+            if j == body:
+                return True
+            j = int(sk.parents[j])
+        return False
+
+    joints = [j for j in range(len(sk)) if under(j)]
+    sites = [e for e, j in enumerate(sk.end_site_parents) if int(j) in joints]
+    pos = m.joint_positions()[:, joints]
+    if sites:
+        pos = np.concatenate([pos, m.end_site_positions()[:, sites]], axis=1)
+    return pos
+
+
 def _features_bruteforce(m):
-    """Per-frame features written out with scipy: joint positions relative to the body's
-    ground point, turned by minus its heading, and world velocities turned the same way."""
-    pos = m.joint_positions()
+    """Per-frame features written out with scipy: the body's points (joints from the body
+    joint down and their end sites, nothing above the body) relative to the body's ground
+    point, turned by minus its heading, and world velocities turned the same way."""
+    pos = _body_points(m)
     h = _body_heading(m, slice(None))
     g = _body_ground(m, slice(None))
     vel = np.gradient(pos, m.frame_time, axis=0)
@@ -412,6 +435,53 @@ def test_find_transition_shifted(bandai, walk):
     moved = walk.replace(rotations=rot, root_positions=shifted)
     _, _, c2 = T.find_transition(walk, moved[10:])
     assert c2 < 1e-10
+
+
+def _moved_rigidly(m, deg, shift):
+    """m with the body (Bandai's Hips, under the static joint_Root) turned ``deg`` about +Y
+    and shifted: scipy on the Hips' local rotation and translation (the root is identity)."""
+    body = body_root(m)
+    assert body == 1 and np.allclose(m.rotations[:, 0], [1, 0, 0, 0])
+    q = Rotation.from_rotvec([0.0, math.radians(deg), 0.0])
+    rot = np.array(m.rotations)
+    rot[:, body] = (q * Rotation.from_quat(_xyzw(rot[:, body]))).as_quat()[:, [3, 0, 1, 2]]
+    tr = np.array(m.translations)
+    root = np.asarray(m.root_positions)  # joint_Root's world position (its rotation: identity)
+    tr[:, body] = q.apply(tr[:, body] + root) + shift - root
+    return m.replace(rotations=rot, translations=tr)
+
+
+def test_find_transition_rigid_motion_invariance_bandai(bandai, shared_data):
+    m = bandai[0]
+    moved = _moved_rigidly(m, 70.0, np.array([300.0, 0.0, -50.0]))
+    p, p2 = m.joint_positions()[:, 1:], moved.joint_positions()[:, 1:]
+    ref = Rotation.from_rotvec([0.0, math.radians(70.0), 0.0]).apply(p.reshape(-1, 3))
+    assert np.abs(p2.reshape(-1, 3) - ref - [300.0, 0.0, -50.0]).max() < 1e-6  # rigid indeed
+    i, j, c = T.find_transition(m, moved)
+    assert i == j and c < 1e-12  # the same pose wherever the body stands
+    i2, j2, c2 = T.find_transition(m, moved[37:])
+    assert i2 - j2 == 37 and c2 < 1e-6
+    # a real pair (walk vs turn-left): the brute-force minimum over all pairs of the
+    # body-only features (the old features, with joint_Root, picked (162, 128), cost 1.2)
+    turn = load_motion(shared_data / BANDAI / "dataset-2_walk-turn-left_normal_003.bvh")
+    fa, fb = _features_bruteforce(m), _features_bruteforce(turn)
+    w = round(0.2 / m.frame_time) + 1
+    na, nb = len(fa) - w + 1, len(fb) - w + 1
+    d = ((fa[:, None] - fb[None]) ** 2).sum(-1)
+    cost = sum(d[k : k + na, k : k + nb] for k in range(w)) / w
+    bi, bj = np.unravel_index(np.argmin(cost), cost.shape)
+    got = T.find_transition(m, turn)
+    assert got[:2] == (bi, bj) and got[2] == pytest.approx(cost[bi, bj], rel=1e-6)
+    assert got[2] < 0.05
+
+
+def test_find_transition_blocks_equal_unblocked(bandai):
+    a, b = bandai[0][:90], bandai[1][:70]
+    full = T.find_transition(a, b, block_rows=10**6)
+    for blk in (1, 3, 7):
+        assert T.find_transition(a, b, block_rows=blk) == full
+    with pytest.raises(MotionError, match="block_rows"):
+        T.find_transition(a, b, block_rows=0)
 
 
 def test_find_transition_clip_range_and_frame_rates(bandai):
@@ -675,3 +745,169 @@ def test_sequencer_bad_input(walk, run, bandai):
         s.step(float("nan"))
     with pytest.raises(MotionError, match="dt"):
         s.step(-0.1)
+
+
+@pytest.mark.parametrize(
+    "mode, align",
+    [("transition", "facing"), ("inertialization", "root"), ("connection", "segment:left_foot")],
+)
+def test_sequencer_long_step_skips_repeats(walk, run, mode, align):
+    """One long step equals the same time in small steps (each repeat switched one by one:
+    the oracle), and a huge step is fast (the old loop: ~6 s for step(1e6), every later
+    step as slow)."""
+    clips = _clips(walk, run)
+    s_long = T.Sequencer(clips, mode=mode, align=align)
+    s_small = T.Sequencer(clips, mode=mode, align=align)
+    for s in (s_long, s_small):
+        s.queue(1)
+    s_long.step(40.0)
+    for _ in range(160):
+        s_small.step(0.25)
+    assert s_long.time == s_small.time == 40.0
+    assert s_long.state == s_small.state and s_long.current_index == s_small.current_index
+    assert s_long.weight == pytest.approx(s_small.weight, abs=1e-9)
+    p_long, p_small = s_long.posture().joint_positions(), s_small.posture().joint_positions()
+    assert np.abs(p_long - p_small).max() < 1e-6 * max(np.abs(p_small).max(), 1.0)
+    assert np.abs(p_small[:, [0, 2]]).max() > 10 * walk.skeleton.height()  # it did walk on
+
+    s = T.Sequencer(clips, mode=mode, align=align)
+    t0 = time.perf_counter()
+    p = s.step(1e6)
+    p2 = s.step(1 / 30)
+    assert time.perf_counter() - t0 < 1.0
+    assert np.isfinite(p.joint_positions()).all() and np.isfinite(p2.joint_positions()).all()
+    assert s.time == pytest.approx(1e6 + 1 / 30)
+    with pytest.raises(MotionError, match="MAX_STEP"):
+        s.step(2 * T.Sequencer.MAX_STEP)
+    with pytest.raises(MotionError, match="dt"):
+        s.step(float("inf"))
+
+
+def _rotvec_offsets(m, ref, k0):
+    """(F, J, 3) rotation vectors of m's rotations times ref's inverse from frame k0 (scipy)."""
+    ra = Rotation.from_quat(_xyzw(m.rotations[k0:]).reshape(-1, 4))
+    rb = Rotation.from_quat(_xyzw(ref.rotations[k0:]).reshape(-1, 4))
+    return (ra * rb.inv()).as_rotvec().reshape(len(m) - k0, -1, 3)
+
+
+def _settle_oracle(x0, v0, hl, frac=0.01):
+    """Dense grid + brentq: R = max over joints of the peak |x_j(t)|, then the last time
+    any joint's |x_j(t)| crosses frac * R."""
+    y = 2 * math.log(2) / hl
+    bb = v0 + y * x0
+
+    def g(j, t):
+        return np.linalg.norm(x0[j] + bb[j] * t) * math.exp(-y * t)
+
+    t = np.linspace(0.0, 40 * hl, 40001)
+    gg = np.linalg.norm(x0[None] + bb[None] * t[:, None, None], axis=-1) * np.exp(-y * t)[:, None]
+    r = gg.max()
+    last = 0.0
+    for j in range(len(x0)):
+        above = np.nonzero(gg[:, j] > frac * r)[0]
+        if above.size:
+            k = above[-1]
+            root = brentq(lambda s, j=j: g(j, s) - frac * r, t[k], t[k + 1], xtol=1e-14)
+            last = max(last, root)
+    return last, r
+
+
+def test_spring_settle_time_per_joint_bandai(shared_data):
+    """The settle time covers every joint's offset, start velocity included (the old time
+    left LowerLeg_L, which overshoots from 0.5 to 2.07 deg, at 8% of its start)."""
+    loc = shared_data / BANDAI
+    a = load_motion(loc / "dataset-1_walk_active_002.bvh")
+    b = load_motion(loc / "dataset-2_walk-turn-left_normal_001.bvh")
+    hl, ft = 0.1, a.frame_time
+    m = T.inertialize(a, b, halflife=hl)
+    k0 = len(a) - 1
+    off = _rotvec_offsets(m, T.connect(a, b), k0)  # the offset added to the aligned b
+    y = 2 * math.log(2) / hl
+    x0 = off[0]
+    v0 = (off[1] * math.exp(y * ft) - x0) / ft - y * x0  # from x(t) e^{yt} = x0 + (v0 + y x0) t
+    tt = np.arange(40)[:, None, None] * ft
+    model = (x0 + (v0 + y * x0) * tt) * np.exp(-y * tt)
+    assert np.abs(model - off[:40]).max() < 1e-6  # the offsets are that spring
+    got = T.spring_settle_time(hl, x0=x0, v0=v0)
+    ref, peak = _settle_oracle(x0, v0, hl)
+    assert got == pytest.approx(ref, rel=1e-6)
+    ang = np.linalg.norm(off, axis=-1)  # (F, J) measured on the motion
+    after = np.arange(len(ang)) * ft >= got
+    assert ang[after].max() <= 0.01 * peak * (1 + 1e-6)
+    assert ang[(np.arange(len(ang)) * ft < got)].max(axis=1)[-1] > 0.009 * peak  # tight
+    # a single joint starting at 0 with a rate: its own peak is the reference
+    v = np.array([[0.0, 2.0, 0.0]])
+    t1, _ = _settle_oracle(np.zeros((1, 3)), v, hl)
+    assert T.spring_settle_time(hl, x0=np.zeros((1, 3)), v0=v) == pytest.approx(t1, rel=1e-6)
+    assert T.spring_settle_time(hl, x0=np.zeros((2, 3)), v0=np.zeros((2, 3))) == 0.0
+    with pytest.raises(MotionError, match="x0"):
+        T.spring_settle_time(hl, x0=np.zeros((2, 3)), v0=np.zeros((3, 3)))
+
+
+def test_sequencer_inertialization_state_and_weight_per_joint(shared_data):
+    """The stream leaves "transition" once every joint's offset stays below 1% of the
+    largest peak (rotations and positions each against their own), and ``weight`` is 0.99
+    there (measured against the same stream with the offset gone at once: halflife 1e-9)."""
+    loc = shared_data / BANDAI
+    clips = [
+        load_motion(loc / "dataset-1_walk_active_002.bvh"),
+        load_motion(loc / "dataset-2_walk-turn-left_normal_001.bvh"),
+    ]
+    s = T.Sequencer(clips, mode="inertialization", halflife=0.1)
+    s0 = T.Sequencer(clips, mode="inertialization", halflife=1e-9)
+    s.queue(1)
+    s0.queue(1)
+    dt = 1 / 120
+    rows = []
+    while s.current_index == 0 or s.clip_time < 1.0:
+        p, p0 = s.step(dt), s0.step(dt)
+        if s.current_index == 1:
+            r = (
+                Rotation.from_quat(_xyzw(p.rotations))
+                * Rotation.from_quat(_xyzw(p0.rotations)).inv()
+            )
+            dp = np.concatenate(
+                [[p.root_position - p0.root_position], p.translations - p0.translations]
+            )
+            rows.append((s.clip_time, s.state, s.weight, r.magnitude(), np.linalg.norm(dp, axis=1)))
+    t = np.array([r[0] for r in rows])
+    w = np.array([r[2] for r in rows])
+    ang = np.array([r[3] for r in rows])  # (steps, J) radians
+    pos = np.array([r[4] for r in rows])  # (steps, 1 + J) units
+    frac = np.maximum(ang.max(axis=1) / ang.max(), pos.max(axis=1) / pos.max())
+    inside = np.array([r[1] == "transition" for r in rows])
+    assert inside[0] and not inside[-1] and np.all(np.diff(inside.astype(int)) <= 0)
+    assert frac[~inside].max() <= 0.0102  # per joint, against the largest peak
+    assert frac[inside][-1] > 0.008  # it does not wait much longer
+    wt = w[inside]
+    assert np.all(np.diff(wt) >= -1e-12) and 0 <= wt[0] < 0.2 and wt[-1] < 0.99
+    assert wt[-1] > 0.985 and np.all(w[~inside] == 1.0)
+    assert np.all(1 - wt >= frac[inside] * 0.98)  # what is left to come
+    assert t[inside][-1] > T.spring_settle_time(0.1)  # the offsets' rates count: later
+
+
+def test_bad_input_named_review(walk, run):
+    """Review findings: each a MotionError naming the argument (no OverflowError, no
+    300-digit frame count, no "Clip: motion ..." for a or b)."""
+    one = walk[:1]
+    for f, name in ((T.connect, "connect"), (T.crossfade, "crossfade"), (T.inertialize, "inert")):
+        with pytest.raises(MotionError, match=rf"{name}\w*: a must have at least two frames"):
+            f(one, run)
+        with pytest.raises(MotionError, match=rf"{name}\w*: b must have at least two frames"):
+            f(walk, one)
+    with pytest.raises(MotionError, match=r"Sequencer clips\[1\] must have at least two"):
+        T.Sequencer([walk, one])
+    with pytest.raises(MotionError, match=r"inertialize: duration .* longer than b"):
+        T.inertialize(walk, run, method="polynomial", duration=1e300)
+    with pytest.raises(MotionError, match=r"inertialize: duration .* longer than b"):
+        T.inertialize(walk, run, method="dead_blending", duration=run.duration + 1.0)
+    with pytest.raises(MotionError, match=r"window of 1e\+300 s") as exc:
+        T.find_transition(walk, run, window=1e300)
+    assert len(str(exc.value)) < 200
+    with pytest.raises(MotionError, match="key_times must be 1-D"):
+        T.Clip(walk, key_times=[[0.1, 0.2], [0.3, 0.4]])
+    # the quintic itself with a huge duration: finite, x0 + v0 t to first order (its Taylor
+    # series at t = 0: x0, v0, a0 / 2 t^2 with a0 -> 0 as T -> inf)
+    t = np.array([0.0, 0.5, 1.0])
+    x = T.polynomial_decay(0.7, -1.3, t, 1e300)
+    np.testing.assert_allclose(x, 0.7 - 1.3 * t, rtol=1e-12)

@@ -26,7 +26,8 @@ this public API (no ``viewer._x``):
   ``seek``, ``clock``, ``tracks`` and ``framing_points`` use the app's players; override
   :meth:`App.update` to draw more after the players are posed.
 * Input: :attr:`App.keys` (``{"J": "what it does"}``) become hotkeys routed to
-  :meth:`App.on_key` (*Keyboard*; the viewer keeps M, S, W, N, P, R); clicks in the scene (viser's
+  :meth:`App.on_key` (*Keyboard*; the viewer keeps M, S, W, N, P, R; viser's special keys are
+  spelt "space", "arrowup", ... and matched in any case); clicks in the scene (viser's
   scene click events) reach :meth:`App.on_click` (*MouseClick*) as a :class:`Click` with the
   ray and the joint it picked (ray against the drawn joint spheres of :meth:`App.pickable`,
   :func:`pick_joint`); :meth:`Viewer.add_gizmo` shows a transform gizmo (viser transform
@@ -37,7 +38,10 @@ this public API (no ``viewer._x``):
   :meth:`App.root_motion_changed` the play options. Only :meth:`Viewer.switch_app` starts and
   stops apps.
 * Timeline: :meth:`App.tracks` returns :class:`Track` rows (a clip's span, key times, blend
-  windows, its current time), drawn as an SVG strip (:func:`timeline_svg`) in the page.
+  windows, its current time, its place on the axis), drawn as an SVG strip
+  (:func:`timeline_svg`) in the page; :meth:`App.timeline_window` may give the axis a window
+  that scrolls with the time (``t - 2 .. t + 3`` s) and a current-time line across the rows.
+  Intervals are set with GUI controls (e.g. a multi-thumb slider) beside the strip.
 * Camera: :meth:`App.framing_points` returns the points to keep in view (display metres); in
   every tab the viewer frames them with :class:`animkit.framing.Follower` from the tab's own
   canvas size and field of view: at connection, after app switches and file changes (back to
@@ -117,6 +121,9 @@ class Track:
             None.
         keys: key times, seconds (ticks).
         spans: ``(start, end)`` windows, seconds (e.g. blend windows), drawn as bands.
+        offset: where the row's time 0 lies on the strip's time axis, seconds (default 0:
+            every row starts at the left; a stream of clips places each clip at its start).
+        colour: the row's bar colour (CSS), or None for the default.
     """
 
     name: str
@@ -124,17 +131,42 @@ class Track:
     time: float | None = None
     keys: Sequence[float] = ()
     spans: Sequence[tuple[float, float]] = ()
+    offset: float = 0.0
+    colour: str | None = None
 
 
-def timeline_svg(tracks: Sequence[Track], width: int = 280, row: int = 18) -> str:
-    """The tracks as an inline SVG (one row each, a shared time axis of the longest track)."""
+def timeline_svg(
+    tracks: Sequence[Track],
+    width: int = 280,
+    row: int = 18,
+    window: tuple[float, float] | None = None,
+    now: float | None = None,
+) -> str:
+    """The tracks as an inline SVG (one row each, on a shared time axis).
+
+    Without ``window`` the axis runs from 0 to the end of the longest track. With ``window =
+    (t0, t1)`` (seconds, e.g. ``(t - 2, t + 3)`` for a view that scrolls with the time) it
+    spans that interval: each row is drawn from its :attr:`Track.offset`, clipped to it.
+    ``now`` (seconds on the axis) draws a red line across every row (the current time).
+    """
     from html import escape
 
     if not tracks:
         return "<div style='font-size:0.8em;color:#888'>no tracks</div>"
-    span = max(max(t.duration for t in tracks), 1e-6)
+    if window is None:
+        t0 = 0.0
+        t1 = max(max(t.offset + t.duration for t in tracks), 1e-6)
+    else:
+        t0, t1 = float(window[0]), float(window[1])
+        if not (np.isfinite(t0) and np.isfinite(t1)) or t1 <= t0:
+            t0, t1 = 0.0, max(max(t.offset + t.duration for t in tracks), 1e-6)
+    span = max(t1 - t0, 1e-6)
     label_w = 70
     w = width - label_w - 4
+
+    def x_of(t: float) -> float:
+        return label_w + w * (min(max(t, t0), t1) - t0) / span
+
     h = row * len(tracks) + 14
     out = [
         f"<svg xmlns='http://www.w3.org/2000/svg' width='{width}' height='{h}' "
@@ -142,35 +174,50 @@ def timeline_svg(tracks: Sequence[Track], width: int = 280, row: int = 18) -> st
     ]
     for i, tr in enumerate(tracks):
         y = i * row + 2
-        x1 = label_w + w * tr.duration / span
+        o = float(tr.offset)
         out.append(
             f"<text x='0' y='{y + row * 0.65:.1f}' fill='#444'>{escape(tr.name[:12])}</text>"
         )
-        out.append(
-            f"<rect x='{label_w}' y='{y}' width='{max(x1 - label_w, 1):.1f}' "
-            f"height='{row - 4}' fill='#dfe6ee' rx='2'/>"
-        )
+        xa, xb = x_of(o), x_of(o + tr.duration)
+        if xb > xa or window is None:
+            fill = escape(tr.colour) if tr.colour else "#dfe6ee"
+            out.append(
+                f"<rect x='{xa:.1f}' y='{y}' width='{max(xb - xa, 1):.1f}' "
+                f"height='{row - 4}' fill='{fill}' rx='2'/>"
+            )
         for a, b in tr.spans:
-            xa, xb = label_w + w * a / span, label_w + w * b / span
+            if window is not None and (o + b < t0 or o + a > t1):
+                continue
+            xa, xb = x_of(o + a), x_of(o + b)
             out.append(
                 f"<rect class='span' x='{xa:.1f}' y='{y}' width='{max(xb - xa, 1):.1f}' "
                 f"height='{row - 4}' fill='#f2b134' opacity='0.6'/>"
             )
         for k in tr.keys:
-            xk = label_w + w * k / span
+            if window is not None and not t0 <= o + k <= t1:
+                continue
+            xk = x_of(o + k)
             out.append(
                 f"<line class='key' x1='{xk:.1f}' x2='{xk:.1f}' y1='{y + 2}' y2='{y + row - 6}' "
                 "stroke='#2a62c9' stroke-width='1'/>"
             )
         if tr.time is not None:
-            xt = label_w + w * min(max(tr.time, 0.0), tr.duration) / span
+            xt = x_of(o + min(max(tr.time, 0.0), tr.duration))
             out.append(
                 f"<line class='now' x1='{xt:.1f}' x2='{xt:.1f}' y1='{y - 1}' y2='{y + row - 3}' "
                 "stroke='#d62828' stroke-width='2'/>"
             )
+    if now is not None and np.isfinite(now):
+        xn = x_of(float(now))
+        out.append(
+            f"<line class='now all' x1='{xn:.1f}' x2='{xn:.1f}' y1='0' y2='{h - 12}' "
+            "stroke='#d62828' stroke-width='2'/>"
+        )
+    left = "0" if window is None else f"{t0:.1f} s"
     out.append(
-        f"<text x='{label_w}' y='{h - 2}' fill='#888'>0</text>"
-        f"<text x='{width - 4}' y='{h - 2}' fill='#888' text-anchor='end'>{span:.2f} s</text>"
+        f"<text x='{label_w}' y='{h - 2}' fill='#888'>{left}</text>"
+        f"<text x='{width - 4}' y='{h - 2}' fill='#888' text-anchor='end'>"
+        f"{(span if window is None else t1):.2f} s</text>"
     )
     out.append("</svg>")
     return "".join(out)
@@ -707,6 +754,12 @@ class App:
         self.seek(0.0)
 
     # output
+    def timeline_window(self) -> tuple[float, float, float | None] | None:
+        """The strip's time axis ``(start, end, now)`` in seconds (``now``: a red line across
+        every row, or None), or None (the default: from 0 to the longest track's end). A
+        stream of clips returns e.g. ``(t - 2, t + 3, t)`` so the view scrolls with time."""
+        return None
+
     def tracks(self) -> list[Track]:
         """Rows of the timeline strip."""
         out = []
@@ -1162,9 +1215,10 @@ class Viewer:
 
     def press(self, key: str) -> None:
         """A hotkey: the app's own keys first, then the viewer's (M, S, W, N, P, R)."""
+        own = {} if self.app is None else {k.upper(): k for k in self.app.keys}
         key = key.upper()
-        if self.app is not None and key in self.app.keys:
-            self.app.on_key(key)
+        if key in own:  # the app's own spelling (viser names special keys "space", "arrowup")
+            self.app.on_key(own[key])
         elif key == "M":
             self.switch_app((self._app_index() + 1) % len(self.app_types))
         elif key == "S":
@@ -1281,7 +1335,11 @@ class Viewer:
             self.time_slider.value = min(max(t, 0.0), self.time_slider.max)
         finally:
             self._scrub_internal = False
-        strip = timeline_svg(self.app.tracks())
+        view = self.app.timeline_window()
+        if view is None:
+            strip = timeline_svg(self.app.tracks())
+        else:
+            strip = timeline_svg(self.app.tracks(), window=(view[0], view[1]), now=view[2])
         if strip != self._last_strip:
             self.strip.content = strip
             self._last_strip = strip

@@ -13,7 +13,6 @@ import socket
 import numpy as np
 import pytest
 
-from animkit.kinematics import forward_kinematics
 from animkit.viewer import start
 from animkit.viewer.framework import Track, timeline_svg
 
@@ -74,7 +73,9 @@ def test_timeline_window_scrolls_and_draws_now():
     assert now and abs(float(now.group(1)) - x(2.75)) < 0.06
     rects = [
         (float(a), float(b))
-        for a, b in re.findall(r"<rect (?:class='span' )?x='([\d.]+)' y='\d+' width='([\d.]+)'", svg)
+        for a, b in re.findall(
+            r"<rect (?:class='span' )?x='([\d.]+)' y='\d+' width='([\d.]+)'", svg
+        )
     ]
     # previous: bar 1.0..3.0, bands 1.0..1.5 and 2.5..3.0; next: bar 2.5..4.5, band 2.5..3.0
     want = [(1.0, 3.0), (1.0, 1.5), (2.5, 3.0), (2.5, 4.5), (2.5, 3.0)]
@@ -155,10 +156,13 @@ def test_transition_plays_the_queue_in_order_blending_over_the_intervals(make_vi
     v2.press("3")
     drawn = np.array(run(v2, 7.0, lambda a: a.view.positions.copy()))
     step = np.linalg.norm(np.diff(drawn, axis=0), axis=-1).max()
-    own = max(
-        np.linalg.norm(np.diff(c.motion.joint_positions(), axis=0), axis=-1).max()
-        for c in app2.clips
-    ) * app2.base.display_scale
+    own = (
+        max(
+            np.linalg.norm(np.diff(c.motion.joint_positions(), axis=0), axis=-1).max()
+            for c in app2.clips
+        )
+        * app2.base.display_scale
+    )
     assert step <= 2.0 * own, (step, own)
 
 
@@ -211,7 +215,7 @@ def test_transition_timeline_rows_and_window(make_viewer):
     assert [r.name for r in rows[:3]] == ["previous", "transition", "next"]
     items = app.timeline_items()
     for r in (rows[0], rows[2]):  # each clip's blend intervals as bands, at its start
-        i, a, b, bi, bo = next(x for x in items if abs(x[1] - r.offset) < 1e-9)
+        i = next(x[0] for x in items if abs(x[1] - r.offset) < 1e-9)
         c = app.clips[i]
         assert r.duration == pytest.approx(c.duration)
         assert r.spans[0] == pytest.approx((0.0, c.blend_in - c.begin))

@@ -11,6 +11,7 @@ clip's blend intervals as bands, on a window from two seconds before now to thre
 
 from __future__ import annotations
 
+import itertools
 import os
 from typing import ClassVar
 
@@ -43,7 +44,7 @@ def _hex(rgb) -> str:
 def slow_walk(walk: Motion, factor: float = 1.35) -> Motion:
     """The walk retimed ``factor`` times slower (:func:`animkit.deformation.time_warp` when it
     is there; else resampled through the motion's own sampling), named ``slow walk``."""
-    n = max(int(round(walk.duration * factor / walk.frame_time)) + 1, 2)
+    n = max(round(walk.duration * factor / walk.frame_time) + 1, 2)
     src = walk.start_time + np.linspace(0.0, float(walk.duration), n)
     try:
         from ...deformation import time_warp
@@ -405,7 +406,7 @@ class MotionTransitionApp(App):
         rows.append(row("previous", items[k - 1]) if k > 0 else Track("previous", 0.0))
         overlaps = [
             (float(nxt[1]), float(prev[2]))
-            for prev, nxt in zip(items, items[1:], strict=False)
+            for prev, nxt in itertools.pairwise(items)
             if nxt[1] < prev[2]
         ]
         end = max(float(x[2]) for x in items) if items else t + AFTER

@@ -48,7 +48,12 @@ def main() -> int:
         ("motion_interpolation", "Motion interpolation", 1.6),
         ("multiple_interpolation", "Multiple-motion interpolation", 0.4),
         ("inverse_kinematics", "Inverse kinematics", 0.0),
+        ("motion_transition", "Motion transition", 0.0),
+        ("motion_deformation", "Motion deformation", 0.8),
+        ("retargeting", "Retargeting", 0.6),
     ]
+    only = sys.argv[1:]  # stems to make (default: all)
+    shots = [s for s in shots if not only or s[0] in only]
     try:
         with sync_playwright() as p:
             browser = launch_chromium(p)
@@ -71,6 +76,24 @@ def main() -> int:
                         ik.set_method("dls")
                         ik.set_base(ik.rest.skeleton.names.index("chest"))
                         ik.set_target("target", ik.target + np.array([0.35, 0.15, 0.35]))
+                if app == "Motion transition":  # mid-way through a walk -> run transition
+                    with viewer.lock:
+                        viewer.set_playing(True)
+                        viewer.press("2")
+                    tr = viewer.app
+                    for _ in range(400):
+                        if tr.seq.state == "transition" and tr.seq.weight > 0.4:
+                            break
+                        time.sleep(0.01)
+                    viewer.set_playing(False)
+                if app == "Motion deformation":  # the key posture beside the original
+                    viewer.set_playing(False)
+                if app == "Retargeting":  # CMU 01_01 onto the built-in humanoid
+                    with viewer.lock:
+                        rt = viewer.app
+                        if "01_01.bvh" in rt.choices()[0]:
+                            rt.choose("01_01.bvh", "built-in humanoid")
+                            viewer.seek(t)
                 if app == "Inverse kinematics":  # scroll the panel to the app's readout
                     page.mouse.move(1200, 600)
                     page.mouse.wheel(0, 3000)
@@ -81,6 +104,8 @@ def main() -> int:
             browser.close()
     finally:
         viewer.stop()
+    if only:  # just those apps' pictures
+        return 0
     char = load_character()
     sheet = OUT / "render_walk_sheet.png"
     render_motion(char.motion("walk"), str(sheet), character=char, size=(320, 240), sheet=6)

@@ -13,6 +13,7 @@ import socket
 import numpy as np
 import pytest
 
+from animkit.kinematics import forward_kinematics
 from animkit.viewer import start
 from animkit.viewer.framework import Track, timeline_svg
 
@@ -249,3 +250,250 @@ def test_transition_uses_three_walks_of_the_folder(make_viewer, shared_data):
     v.press("2")
     played = {ix[1] for ix in run(v, 4.0, lambda a: a.indices())}
     assert played == {0, 1}
+
+
+# ---------------------------------------------------------------------- motion deformation
+
+
+def hand_drop(app) -> float:
+    """How far (display metres) the key posture's effector lies below the original's at the
+    key time (FK of the source motion's own posture)."""
+    m = app.motion
+    orig = forward_kinematics(m.posture_at(m.start_time + app.key_time)).positions
+    key = forward_kinematics(app.key_posture).positions
+    return float(orig[app.effector, 1] - key[app.effector, 1]) * app.scale
+
+
+def test_deformation_defaults_are_the_course_punch(make_viewer):
+    v = make_viewer()
+    v.switch_app("Motion deformation")
+    app = v.app
+    assert app.source_name == "punch"
+    assert (app.key_time, app.blend_in, app.blend_out) == (0.80, 0.70, 0.50)
+    assert app.motion.skeleton.names[app.effector] == "right_hand"
+    assert hand_drop(app) == pytest.approx(0.2, abs=1e-3)  # the hand 0.2 m down by IK
+    # IK turned only the joints on the path from the root to the hand; the feet stay put
+    m = app.motion
+    sk = m.skeleton
+    src = m.posture_at(m.start_time + 0.8)
+    path = set()
+    j = app.effector
+    while j >= 0:
+        path.add(j)
+        j = int(sk.parents[j])
+    off = [k for k in range(len(sk)) if k not in path]
+    np.testing.assert_allclose(app.key_posture.rotations[off], src.rotations[off], atol=1e-12)
+    orig = forward_kinematics(src).positions
+    key = forward_kinematics(app.key_posture).positions
+    feet = [sk.index(n) for n in ("left_foot", "right_foot")]
+    np.testing.assert_allclose(key[feet], orig[feet], atol=1e-9)
+
+
+def test_deformation_reaches_the_key_pose_at_the_key_time(make_viewer):
+    v = make_viewer()
+    v.switch_app("Motion deformation")
+    app = v.app
+    dv, ov = app.deformed_player.view, app.original_player.view
+    m = app.motion
+    v.seek(app.key_time)  # the frame at 0.80 s (24 frames of 1/30 s)
+    want = forward_kinematics(app.key_posture).positions * dv.scale + dv.offset
+    np.testing.assert_allclose(dv.positions, want, atol=1e-6)
+    # outside [key - blend-in, key + blend-out] = [0.1, 1.3] s the deformed is the original,
+    # drawn beside it (the two slots differ by a shift only)
+    for t in (0.0, 0.05, 1.35, m.duration):
+        v.seek(t)
+        shift = dv.offset - ov.offset
+        np.testing.assert_allclose(dv.positions, ov.positions + shift, atol=1e-9)
+    v.seek(0.5)  # inside: moved
+    assert np.abs(dv.positions - (ov.positions + dv.offset - ov.offset)).max() > 0.01
+
+
+def test_deformation_window_slider_sets_key_and_blends(make_viewer):
+    v = make_viewer()
+    v.switch_app("Motion deformation")
+    app = v.app
+    app.window_slider.value = (0.5, 0.7, 0.9)  # as the three thumbs would
+    v.run_pending()
+    app._window_from_gui()
+    assert (app.key_time, app.blend_in, app.blend_out) == pytest.approx((0.7, 0.2, 0.2))
+    assert hand_drop(app) == pytest.approx(0.2, abs=1e-3)  # the course's key, re-made at 0.7
+    dv, ov = app.deformed_player.view, app.original_player.view
+    shift = dv.offset - ov.offset
+    for t, moved in ((0.4, False), (0.6, True), (0.7, True), (1.0, False)):
+        v.seek(t)
+        d = np.abs(dv.positions - (ov.positions + shift)).max()
+        assert (d > 1e-3) == moved, (t, d)
+    # the strip shows the window as bands and the key as a tick
+    rows = app.tracks()
+    assert rows[1].keys == (pytest.approx(0.7),)
+    assert rows[1].spans == (pytest.approx((0.5, 0.7)), pytest.approx((0.7, 0.9)))
+
+
+def test_deformation_space_edits_the_key_pose_by_ik(make_viewer):
+    v = make_viewer()
+    v.switch_app("Motion deformation")
+    app = v.app
+    v.press("space")
+    assert app.editing and not v.playing and app.gizmo is not None
+    assert app.deformed_player.local_time() == pytest.approx(app.key_time)
+    np.testing.assert_allclose(app.gizmo.position, app.effector_position(), atol=1e-6)
+    target = app.effector_position() + np.array([0.0, 0.15, 0.1])
+    app.gizmo.on_change(target, app.gizmo.wxyz, "update")  # what a drag calls back
+    got = app.effector_position()
+    assert np.linalg.norm(got - target) < 2e-3  # IK brought the hand there
+    dv = app.deformed_player.view
+    j = app.effector
+    assert np.linalg.norm(dv.positions[j] - target) < 2e-3  # and the deformed shows it
+    before = app.key_posture
+    v.tick(0.5)  # playing is off while editing: nothing moves
+    assert app.key_posture is before
+    # a click on a joint of the deformed character makes it the effector
+    elbow = app.motion.skeleton.index("left_forearm")
+    p = dv.positions[elbow]
+    v.click(p + np.array([0.0, 0.0, 3.0]), (0.0, 0.0, -1.0))
+    assert app.effector == elbow
+    v.press("SPACE")  # back to playing
+    assert not app.editing and v.playing and app.gizmo is None
+
+
+def test_deformation_d_cycles_what_is_shown(make_viewer):
+    v = make_viewer()
+    v.switch_app("Motion deformation")
+    app = v.app
+    dv, ov = app.deformed_player.view, app.original_player.view
+    seen = []
+    for _ in range(3):
+        seen.append((app.show, dv._mesh_shown, ov._mesh_shown))
+        v.press("D")
+    assert seen == [("both", True, True), ("deformed", True, False), ("original", False, True)]
+    assert app.show == "both"
+    # side by side vs overlaid: the bodies' distance
+    body = dv.body
+    gap = abs(dv.positions[body, 0] - ov.positions[body, 0])
+    app.set_layout("overlaid")
+    v.seek(0.0)
+    assert gap > 0.8 and abs(dv.positions[body, 0] - ov.positions[body, 0]) < 1e-9
+    assert tuple(dv.colour) == (226, 132, 86)  # orange (the viewer's character colour)
+
+
+def test_deformation_save_writes_a_bvh_that_loads(make_viewer, tmp_path):
+    from animkit import load
+
+    v = make_viewer(folder=tmp_path)  # the viewer's folder: saved there
+    v.switch_app("Motion deformation")
+    app = v.app
+    path = app.save()
+    assert path == str(tmp_path / "punch_deformed.bvh")
+    assert "punch_deformed.bvh" in v.status.content
+    back = load(path)
+    d = app.deformed
+    assert back.num_frames == d.num_frames and back.skeleton.names == d.skeleton.names
+    np.testing.assert_allclose(back.joint_positions(), d.joint_positions(), atol=1e-4)
+    assert app.save() == str(tmp_path / "punch_deformed_2.bvh")  # never overwrites
+    # without a folder: a temporary one, named in the page
+    v2 = make_viewer()
+    v2.switch_app("Motion deformation")
+    p2 = v2.app.save()
+    assert "animkit-deformed-" in p2 and load(p2).num_frames == d.num_frames
+
+
+# ---------------------------------------------------------------------- retargeting
+
+
+def bone_angles(a, pairs_a, b, pairs_b) -> np.ndarray:
+    """``(F, bones)`` angles (degrees) between the world directions of bones (joint -> child
+    joint) in two motions, from their own joint positions."""
+
+    def dirs(m, pairs):
+        p = m.joint_positions()
+        d = np.stack([p[:, m.skeleton.index(y)] - p[:, m.skeleton.index(x)] for x, y in pairs], 1)
+        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+    cos = np.sum(dirs(a, pairs_a) * dirs(b, pairs_b), axis=-1)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+UPPER = [
+    ("left_upper_arm", "left_forearm"),
+    ("left_forearm", "left_hand"),
+    ("right_upper_arm", "right_forearm"),
+    ("right_forearm", "right_hand"),
+    ("spine", "chest"),
+    ("neck", "head"),
+]
+LEGS = [("left_thigh", "left_shin"), ("left_shin", "left_foot"), ("right_shin", "right_foot")]
+
+
+def test_retargeting_the_builtin_walk_onto_an_a_pose_mixamo_skeleton(make_viewer):
+    from animkit.viewer.apps.retargeting import MIXAMO
+
+    v = make_viewer()
+    v.switch_app("Retargeting")
+    app = v.app
+    assert app.target_label == "made-up Mixamo A-pose" and app.target_entry is None
+    # the guessed mapping: every built-in joint onto its Mixamo name (the table in the app)
+    assert app.mapping == {k: f"mixamorig:{n}" for k, n in MIXAMO.items()}
+    # the target rests in an A-pose (forearms 40 degrees below horizontal): yet its arms
+    # point where the T-pose source's do, frame by frame
+    rest = app.target.rest_positions()
+    ua, fa = app.target.index("mixamorig:LeftArm"), app.target.index("mixamorig:LeftForeArm")
+    d = rest[fa] - rest[ua]
+    assert np.degrees(np.arctan2(-d[1], abs(d[0]))) == pytest.approx(40.0, abs=0.1)
+    dst = lambda pairs: [(app.mapping[a], app.mapping[b]) for a, b in pairs]  # noqa: E731
+    up = bone_angles(app.source, UPPER, app.result, dst(UPPER))
+    assert up.max() < 0.5, up.max(axis=0)
+    legs = bone_angles(app.source, LEGS, app.result, dst(LEGS))  # feet pinned by leg IK
+    assert legs.mean() < 8.0 and legs.max() < 25.0, (legs.mean(), legs.max())
+    # source and target walk side by side, left and right
+    run(v, 0.5)
+    xs = [p.view.positions[p.view.body, 0] for p in (app.source_player, app.target_player)]
+    assert xs[0] < -0.4 and xs[1] > 0.4
+    assert "Bone directions: mean error" in app.info.content
+    assert "| mixamorig:LeftForeArm | left_forearm |" in app.table.content
+
+
+def test_retargeting_mapping_edits_update_the_result(make_viewer):
+    v = make_viewer()
+    v.switch_app("Retargeting")
+    app = v.app
+    pair = [("left_forearm", "left_hand")]
+    tgt = [("mixamorig:LeftForeArm", "mixamorig:LeftHand")]
+    assert bone_angles(app.source, pair, app.result, tgt).max() < 0.5
+    # as a user would: pick the target joint, then "not mapped" as its driver
+    app.target_dd.value = "mixamorig:LeftForeArm"
+    app._show_driver()
+    assert app.source_dd.value == "left_forearm"
+    app.source_dd.value = "(not mapped)"
+    app._driver_from_gui()
+    assert "left_forearm" not in app.mapping
+    assert "| mixamorig:LeftForeArm | (not mapped) |" in app.table.content
+    # the forearm now keeps its rest rotation: it no longer follows the source's elbow
+    assert bone_angles(app.source, pair, app.result, tgt).max() > 5.0
+    app.set_driver("mixamorig:LeftForeArm", "left_forearm")
+    assert bone_angles(app.source, pair, app.result, tgt).max() < 0.5
+    # a source joint drives one target joint: mapping it elsewhere moves it
+    app.set_driver("mixamorig:RightForeArm", "left_forearm")
+    assert app.mapping["left_forearm"] == "mixamorig:RightForeArm"
+    assert "right_forearm" not in app.mapping
+    v.press("G")  # guess again
+    assert app.mapping["right_forearm"] == "mixamorig:RightForeArm"
+    with pytest.raises(Exception, match="target joint"):
+        app.set_driver("nope", None)
+
+
+def test_retargeting_cmu_onto_the_builtin_humanoid(make_viewer, shared_data):
+    v = make_viewer(["builtin:walk", shared_data / "bvh/cmu_cgspeed_fairmotion/01_01.bvh"])
+    v.switch_app("Retargeting")
+    app = v.app
+    sources, targets = app.choices()
+    assert "01_01.bvh" in sources and "built-in humanoid" in targets
+    app.choose("01_01.bvh", "built-in humanoid")
+    assert app.source_entry.name == "01_01.bvh" and app.target_entry.character is not None
+    assert app.target_player.view.meshes  # the built-in skin on the target
+    m = app.mapping
+    for a, b in (("LeftUpLeg", "left_thigh"), ("RightForeArm", "right_forearm"), ("Head", "head")):
+        assert m[a] == b
+    pa = [("LeftArm", "LeftForeArm"), ("LeftForeArm", "LeftHand"), ("RightUpLeg", "RightLeg")]
+    ang = bone_angles(app.source, pa, app.result, [(m[a], m[b]) for a, b in pa])
+    assert ang.mean() < 3.0 and ang.max() < 15.0, (ang.mean(), ang.max())
+    run(v, 0.3)

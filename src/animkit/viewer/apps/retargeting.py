@@ -28,6 +28,9 @@ BESIDE = 0.8  # display metres: source left, target right of the middle
 MAX_FRAMES = 900  # frames of the source retargeted (interactive edits)
 NONE = "(not mapped)"
 SOURCE_RGB = common.BLUE
+BUILTIN_WALK = "built-in walk"
+BUILTIN_TARGET = "built-in humanoid"
+MADE_UP = "made-up Mixamo A-pose"
 
 #: Mixamo's names for the built-in humanoid's joints (the made-up target)
 MIXAMO = {
@@ -94,7 +97,7 @@ def made_up_target(skeleton: Skeleton) -> Skeleton:
         np.array(skeleton.parents),
         off,
         end_sites=ends,
-        name="made-up Mixamo A-pose",
+        name=MADE_UP,
     )
 
 
@@ -128,25 +131,46 @@ class RetargetingApp(App):
         self._pair_key: tuple | None = None
         self.report = None
         self.message = ""
+        self.source_choice: str | None = None  # None: the default pair (see pair)
+        self.target_choice: str | None = None
 
     # ------------------------------------------------------------------ sources
 
-    def pair(self) -> tuple[Entry, Motion, Entry | None, Skeleton, str]:
-        """(source entry, source motion, target entry or None, target skeleton, label)."""
+    def choices(self) -> tuple[list[str], list[str]]:
+        """The labels of the possible sources (the loaded files, else the built-in walk) and
+        targets (the loaded files, the built-in humanoid, the made-up Mixamo A-pose)."""
         entries = self.viewer.entries
-        if entries:
-            src = entries[0]
-        else:
-            src = self.viewer.builtin_character()
+        sources = [e.name for e in entries] or [BUILTIN_WALK]
+        targets = [e.name for e in entries] + [BUILTIN_TARGET, MADE_UP]
+        return sources, list(dict.fromkeys(targets))
+
+    def pair(self) -> tuple[Entry, Motion, Entry | None, Skeleton, str]:
+        """(source entry, source motion, target entry or None, target skeleton, label): the
+        chosen source and target (:attr:`source_choice`, :attr:`target_choice`), else the first
+        loaded file onto another loaded file with a different skeleton, else onto the built-in
+        humanoid, else (the built-in skeleton) onto the made-up target."""
+        entries = self.viewer.entries
+        by_name = {e.name: e for e in entries}
+        src = by_name.get(self.source_choice)
+        if src is None:
+            src = entries[0] if entries else self.viewer.builtin_character()
         motion = common.head(src.motion, MAX_FRAMES)
-        for e in entries[1:]:
-            if tuple(e.skeleton.names) != tuple(motion.skeleton.names):
-                return src, motion, e, e.skeleton, e.name
+        names = tuple(motion.skeleton.names)
         builtin = self.viewer.builtin_character()
-        if tuple(builtin.skeleton.names) != tuple(motion.skeleton.names):
-            return src, motion, builtin, builtin.skeleton, "built-in humanoid"
-        target = made_up_target(motion.skeleton)
-        return src, motion, None, target, target.name
+        choice = self.target_choice
+        if choice in by_name and choice != src.name:
+            e = by_name[choice]
+            return src, motion, e, e.skeleton, e.name
+        if choice == BUILTIN_TARGET and tuple(builtin.skeleton.names) != names:
+            return src, motion, builtin, builtin.skeleton, BUILTIN_TARGET
+        if choice != MADE_UP:
+            for e in entries:
+                if tuple(e.skeleton.names) != names:
+                    return src, motion, e, e.skeleton, e.name
+            if tuple(builtin.skeleton.names) != names:
+                return src, motion, builtin, builtin.skeleton, BUILTIN_TARGET
+        target = made_up_target(builtin.skeleton)
+        return src, motion, None, target, MADE_UP
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -164,6 +188,14 @@ class RetargetingApp(App):
         if key != self._pair_key or self.mapping is None:
             self._pair_key = key
             self.mapping = dict(guess_mapping(motion.skeleton, self.target_arg))
+        self.source_choice, self.target_choice = src.name, label
+        sources, targets = self.choices()
+        self.source_pick = self.own(
+            gui.add_dropdown(
+                "Source", sources, initial_value=src.name if src.name in sources else sources[0]
+            )
+        )
+        self.target_pick = self.own(gui.add_dropdown("Target", targets, initial_value=label))
         tnames = list(target.names)
         self.target_dd = self.own(gui.add_dropdown("Target joint", tnames, initial_value=tnames[0]))
         self.source_dd = self.own(
@@ -178,6 +210,12 @@ class RetargetingApp(App):
         self.target_dd.on_update(lambda _e: later(self._show_driver, delay=0.0))
         self.source_dd.on_update(lambda _e: later(self._driver_from_gui, delay=0.0))
         self.guess_btn.on_click(lambda _e: later(self.guess, delay=0.0))
+        self.source_pick.on_update(
+            lambda _e: later(self.choose, self.source_pick.value, self.target_choice, delay=0.0)
+        )
+        self.target_pick.on_update(
+            lambda _e: later(self.choose, self.source_choice, self.target_pick.value, delay=0.0)
+        )
         self.source_player: Player = self.add_player(
             common.derived(src, motion, f"source: {src.name}")
             if src.character is not None
@@ -256,15 +294,9 @@ class RetargetingApp(App):
     def _show_driver(self) -> None:
         want = self._driver(self.target_dd.value)
         if self.source_dd.value != want:
-            self._internal = True
-            self.source_dd.value = want
-
-    _internal = False
+            self.source_dd.value = want  # its callback then finds nothing to change
 
     def _driver_from_gui(self) -> None:
-        if self._internal:
-            self._internal = False
-            return
         tj, sj = self.target_dd.value, self.source_dd.value
         if self._driver(tj) != sj:
             self.set_driver(tj, None if sj == NONE else sj)
@@ -276,6 +308,15 @@ class RetargetingApp(App):
         self.mapping = dict(guess_mapping(self.source.skeleton, self.target_arg))
         self._show_driver()
         self.redo()
+
+    def choose(self, source: str | None, target: str | None) -> None:
+        """Retarget another source onto another target (labels of :meth:`choices`)."""
+        if (source, target) == (self.source_choice, self.target_choice):
+            return
+        self.source_choice, self.target_choice = source, target
+        self.stop()
+        self.start()
+        self.seek(0.0)
 
     def on_key(self, key: str) -> None:
         if key == "G":

@@ -226,17 +226,40 @@ def test_transition_timeline_rows_and_window(make_viewer):
     assert "class='now all'" in svg and f"{t1:.2f} s" in svg
 
 
-def test_transition_seek_back_restarts_the_stream(make_viewer):
+def test_transition_seek_back_replays_what_was_queued(make_viewer):
+    """Scrubbing back plays the stream again with the clips queued (and the modes chosen) at
+    the times they were: the same poses at the same times."""
     v = make_viewer()
     v.switch_app("Motion transition")
     app = v.app
-    run(v, 3.0)
-    at3 = app.view.positions.copy()
+    run(v, 0.5)
+    v.press("2")
+    run(v, 1.0)
+    v.press("D")  # connection from here on
+    v.press("3")
+    poses = {}
+    for _ in range(4):
+        run(v, 1.0)
+        poses[round(app.time(), 6)] = (app.view.positions.copy(), app.indices())
+    assert app.indices()[1] == 2  # the slow walk plays
+    v.seek(0.2)  # before anything was queued
+    assert app.time() == pytest.approx(0.2) and app.mode == "transition"
+    assert app.seq.queued == [] and app.indices()[1] == 0
+    for t, (pos, ix) in sorted(poses.items()):
+        v.seek(t)
+        assert app.time() == pytest.approx(t)
+        assert app.indices() == ix
+        np.testing.assert_allclose(app.view.positions, pos, atol=1e-6)
+    assert app.mode == "connection"
+    # asking anew after scrubbing back replaces what came later (the mode change, the 3)
     v.seek(1.0)
-    assert app.time() == pytest.approx(1.0)
-    v.seek(3.0)
-    assert app.time() == pytest.approx(3.0)
-    np.testing.assert_allclose(app.view.positions, at3, atol=1e-6)
+    v.press("1")
+    assert [(w, a) for _, w, a in app.journal] == [("queue", 1), ("queue", 0)]
+    run(v, 4.0)
+    assert app.mode == "transition" and 2 not in {app.indices()[1], *app.seq.queued}
+    # the slider scrubs the stream: its range ends where the clips placed so far end
+    t, d, ft = app.clock()
+    assert t == pytest.approx(app.time()) and d >= t and ft == pytest.approx(1 / 30)
 
 
 def test_transition_uses_three_walks_of_the_folder(make_viewer, shared_data):

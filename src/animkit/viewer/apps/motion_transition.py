@@ -32,7 +32,7 @@ MODE_LABELS = {
 }
 BEFORE, AFTER = 2.0, 3.0  # seconds of the timeline window before and after now
 CHUNK = 1 / 30  # seconds: seek steps the stream in pieces no longer than this
-MAX_SEEK = 600.0  # seconds: seeking further restarts the stream and plays this much at most
+MAX_SEEK = 120.0  # seconds: a seek steps the stream at most this far
 #: the clips' colours: orange (the viewer's character), blue, brick red, then more
 CLIP_RGB = (common.ORANGE, common.BLUE, (200, 72, 58), common.PURPLE, (214, 180, 60), common.GREEN)
 
@@ -192,7 +192,6 @@ class MotionTransitionApp(App):
     # ------------------------------------------------------------------ lifecycle
 
     def start(self) -> None:
-        from ...transition import Sequencer
 
         gui = self.viewer.gui
         base, motions, names = self.sources()
@@ -202,8 +201,7 @@ class MotionTransitionApp(App):
             self.base = base
             self.names = list(names)
             self.clips = [make_clip(m) for m in motions]
-            self.seq = Sequencer(self.clips, mode=self.mode)
-            self.log = []
+            self._restart()
         self.colours = [CLIP_RGB[i % len(CLIP_RGB)] for i in range(len(self.clips))]
         self.keys = {
             **{str(i + 1): f"Queue clip {i + 1}" for i in range(min(len(self.clips), 9))},
@@ -253,29 +251,57 @@ class MotionTransitionApp(App):
         q = seq.queued
         return prev, int(seq.current_index), (int(q[0]) if q else None)
 
+    def _restart(self) -> None:
+        """A new stream from the first clip; the journal of what was asked starts afresh."""
+        from ...transition import Sequencer
+
+        self.seq = Sequencer(self.clips, mode=self.mode)
+        #: what was asked, in stream time: (time, "queue", clip index) or (time, "mode", mode)
+        self.journal: list[tuple[float, str, object]] = []
+        self._done = 0  # how many journal events the stream has passed
+        self.first_mode = self.mode
+        self.log = []
+
+    def _record(self, what: str, arg) -> None:
+        """A new request now: it replaces what the journal held after now (scrubbing back
+        and asking anew branches the stream)."""
+        del self.journal[self._done :]
+        self.journal.append((self.time(), what, arg))
+        self._done = len(self.journal)
+        self._apply(what, arg)
+
+    def _apply(self, what: str, arg) -> None:
+        if what == "queue":
+            self.seq.queue(int(arg))
+            self.log = [*self.log, self.names[int(arg)]][-6:]
+        else:
+            self.seq.mode = self.mode = str(arg)
+
     def queue(self, i: int) -> None:
         """Queue clip ``i`` (0-based) to play next."""
-        if not 0 <= int(i) < len(self.clips):
-            raise AnimkitError(f"clip: expected 0..{len(self.clips) - 1}, got {i}")
-        self.seq.queue(int(i))
-        self.log = [*self.log, self.names[int(i)]][-6:]
+        if isinstance(i, bool) or not 0 <= int(i) < len(self.clips):
+            raise AnimkitError(f"clip: expected 0..{len(self.clips) - 1}, got {i!r}")
+        self._record("queue", int(i))
         self.update()
 
     def queue_next(self) -> None:
-        """Queue the next clip in cycle (after the current or last queued one)."""
-        i = self.seq.next()
-        self.log = [*self.log, self.names[int(i)]][-6:]
-        self.update()
+        """Queue the next clip in cycle (after the last queued one, else the current one)."""
+        q = self.seq.queued
+        last = int(q[-1]) if q else int(self.seq.current_index)
+        self.queue((last + 1) % len(self.clips))  # what Sequencer.next() queues
 
     def set_mode(self, mode: str) -> None:
         """Transition, connection or inertialization (:data:`MODES`) from the next switch on."""
         if mode not in MODES:
             raise AnimkitError(f"mode: expected one of {MODES}, got {mode!r}")
-        self.mode = mode
-        self.seq.mode = mode
-        if self.mode_dd.value != MODE_LABELS[mode]:
-            self.mode_dd.value = MODE_LABELS[mode]
+        if mode != self.mode:
+            self._record("mode", mode)
+        self._sync_mode()
         self.update()
+
+    def _sync_mode(self) -> None:
+        if self.mode_dd.value != MODE_LABELS[self.mode]:
+            self.mode_dd.value = MODE_LABELS[self.mode]
 
     def on_key(self, key: str) -> None:
         if key == "D":
@@ -290,47 +316,63 @@ class MotionTransitionApp(App):
 
     def reset(self) -> None:
         """Key R: the stream starts again from the first clip (the mode is kept)."""
-        from ...transition import Sequencer
-
-        self.seq = Sequencer(self.clips, mode=self.mode)
-        self.log = []
+        self._restart()
         self.posture = self.seq.posture()
         self.update()
 
     # ------------------------------------------------------------------ time
 
+    def _play_to(self, t: float, chunk: float | None = CHUNK) -> None:
+        """Advance the stream to time ``t``, applying the journal's requests at their times
+        (steps of at most ``chunk`` seconds; None: one step between requests)."""
+        while True:
+            at = t
+            due = self._done < len(self.journal) and self.journal[self._done][0] <= t + 1e-9
+            if due:
+                at = self.journal[self._done][0]
+            left = at - self.time()
+            while left > 1e-12:
+                d = left if chunk is None else min(chunk, left)
+                self.seq.step(d)
+                left = at - self.time()
+            if not due:
+                return
+            _, what, arg = self.journal[self._done]
+            self._done += 1
+            self._apply(what, arg)
+
     def step(self, dt: float) -> None:
-        self.posture = self.seq.step(float(dt))
+        self._play_to(self.time() + float(dt), chunk=None)
+        self.posture = self.seq.posture()
         self.update()
 
     def seek(self, t: float) -> None:
-        """The stream plays forward only: a later time is reached by stepping, an earlier one
-        by starting again (at most :data:`MAX_SEEK` seconds are played)."""
+        """Go to stream time ``t``. The stream plays forward only: a later time is reached by
+        stepping (at most :data:`MAX_SEEK` seconds on), an earlier one by playing the stream
+        again from its start with what was queued (and the modes chosen) at the times it was,
+        like a recording; asking for a clip after scrubbing back replaces what came later."""
         from ...transition import Sequencer
 
-        t = float(t)
-        now = float(self.seq.time)
-        if t < now - 1e-9:
+        t = max(float(t), 0.0)
+        if t < self.time() - 1e-9:
+            self.mode = self.first_mode
             self.seq = Sequencer(self.clips, mode=self.mode)
-            now = 0.0
-            if t > MAX_SEEK:
-                t = MAX_SEEK
-        left = t - now
-        posture = None
-        while left > 1e-9:
-            d = min(CHUNK, left)
-            posture = self.seq.step(d)
-            left -= d
-        self.posture = posture if posture is not None else self.seq.posture()
+            self._done = 0
+            self.log = []
+        self._play_to(min(t, self.time() + MAX_SEEK))
+        self._sync_mode()
+        self.posture = self.seq.posture()
         self.update()
 
     def time(self) -> float:
         return float(self.seq.time) if self.seq is not None else 0.0
 
     def clock(self) -> tuple[float, float, float]:
-        clip = self.seq.current
-        ft = float(clip.motion.frame_time) if clip is not None else 1 / 30
-        return float(self.seq.clip_time), float(clip.duration), ft
+        """Stream time, the end of the clips placed so far (the current one and the next),
+        and the current clip's frame time: the slider scrubs the stream played so far."""
+        ft = float(self.seq.current.motion.frame_time)
+        end = max(float(x[2]) for x in self.seq.timeline())
+        return self.time(), max(end, self.time()), ft
 
     def finished(self) -> bool:
         return False

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -18,10 +19,12 @@ from scipy.spatial.transform import Rotation, Slerp
 from animkit import transition as T
 from animkit.blending import gait_key_times
 from animkit.body import body_root
+from animkit.contacts import foot_sliding
 from animkit.data import builtin_motion
 from animkit.errors import MotionError, ParseError
 from animkit.io import load_motion, save
 from animkit.kinematics import forward_kinematics
+from animkit.motion import Motion
 from animkit.trajectory import forward_axis
 
 BANDAI = "bvh/bandai_namco/locomotion/"
@@ -116,13 +119,32 @@ def test_clip_bad_intervals(walk, kw, field):
 
 
 def test_clip_from_gait_bandai(bandai):
-    m = bandai[0]
-    k = gait_key_times([m])[0]
-    c = T.Clip.from_gait(m)
-    assert (c.begin, c.blend_in, c.blend_out, c.end) == (k[0], k[1], k[2], k[4])
-    np.testing.assert_array_equal(c.key_times, k[:5])
+    for m in bandai:
+        k = gait_key_times([m])[0]
+        c = T.Clip.from_gait(m)  # from a right heel strike
+        i = int(np.searchsorted(k, c.begin - 1e-9))
+        assert i in (0, 1) and c.begin == k[i]
+        assert (c.blend_in, c.blend_out, c.end) == (k[i + 1], k[i + 2], k[i + 4])
+        np.testing.assert_array_equal(c.key_times, k[i : i + 5])
+        # independent check of the side: at a heel strike the striking foot is the front one
+        fr = round(c.begin / m.frame_time)
+        p = m.joint_positions()[fr]
+        h = _body_heading(m, fr)
+        fwd = np.array([np.sin(h), 0.0, np.cos(h)])
+        sk = m.skeleton
+        ahead = (p[sk.index("Foot_R")] - p[sk.index("Foot_L")]) @ fwd
+        assert ahead > 0.1 * sk.height()
+        left = T.Clip.from_gait(m, side="left")
+        assert left.begin in k and left.begin != c.begin
+        fl = round(left.begin / m.frame_time)
+        pl = m.joint_positions()[fl]
+        hl = _body_heading(m, fl)
+        fwd_l = np.array([np.sin(hl), 0.0, np.cos(hl)])
+        assert (pl[sk.index("Foot_L")] - pl[sk.index("Foot_R")]) @ fwd_l > 0.1 * sk.height()
     with pytest.raises(MotionError, match="heel"):
         T.Clip.from_gait(builtin_motion("walk"))  # 2.2 s: four strikes only
+    with pytest.raises(MotionError, match="side"):
+        T.Clip.from_gait(bandai[0], side="middle")
 
 
 def test_clip_save_load(tmp_path, walk):
@@ -209,6 +231,9 @@ def test_connect_bandai_moves_body_not_ground_joint(bandai):
     exp = _yaw_place(sb.joint_positions(), theta, _body_ground(sb, 0), _body_ground(sa, -1))
     np.testing.assert_allclose(pos[na - 1 :, 1:], exp[:, 1:], atol=1e-6)
     assert _body_ground(m, na - 1) == pytest.approx(_body_ground(sa, -1), abs=1e-6)
+    # the ground joint and every joint below the body keep b's own rotations
+    keep = [j for j in range(len(sa.skeleton)) if j != 1]
+    np.testing.assert_array_equal(m.rotations[na - 1 :, keep], sb.rotations[:, keep])
 
 
 @pytest.mark.parametrize("align", ["facing", "root", "segment:Foot_R"])
@@ -283,6 +308,8 @@ def test_crossfade_windows_and_slerp(walk, run):
     pos_b = run.joint_positions()[2:31]
     exp_b = _yaw_place(pos_b, theta, _body_ground(run, 2), _body_ground(walk, 48))
     np.testing.assert_allclose(m.joint_positions()[lead + span :], exp_b[span:], atol=1e-9)
+    # only the body's frame moved: every other joint's rotation is b's own, bit for bit
+    np.testing.assert_array_equal(m.rotations[lead + span :, 1:], run.rotations[2 + span : 31, 1:])
     # inside: per-joint slerp (scipy) with weight 3s^2 - 2s^3
     k = 3
     s = k / span
@@ -300,6 +327,13 @@ def test_crossfade_windows_and_slerp(walk, run):
         exp = Slerp([0, 1], rots)([w]).as_quat()[0]
         got = _xyzw(m.rotations[lead + k, j])
         assert min(np.abs(exp - got).max(), np.abs(exp + got).max()) < 1e-9
+
+
+def test_crossfade_without_overlap_is_a_connection(walk, run):
+    m = T.crossfade(T.Clip(walk, blend_out=1.0), T.Clip(run, blend_in=0.0))
+    ref = T.connect(T.Clip(walk, end=1.0), run)
+    np.testing.assert_array_equal(m.rotations, ref.rotations)
+    np.testing.assert_array_equal(m.root_positions, ref.root_positions)
 
 
 def test_crossfade_motions_default_duration(walk, run):
@@ -380,6 +414,17 @@ def test_find_transition_shifted(bandai, walk):
     assert c2 < 1e-10
 
 
+def test_find_transition_clip_range_and_frame_rates(bandai):
+    m = bandai[0]
+    ft = m.frame_time
+    c = T.Clip(m, begin=100 * ft, end=200 * ft)
+    i, j, cost = T.find_transition(c, m[40:])
+    assert 100 <= i <= 200 - 6 and i - j == 40 and cost < 1e-6  # indices of m's frames
+    b60 = m[40:].sample(np.arange(2 * (len(m) - 41) + 1) * ft / 2)  # the same at 60 fps
+    i, j, _ = T.find_transition(m, b60)
+    assert abs((i - 40) - j / 2) <= 1  # j counts b's own (60 fps) frames
+
+
 def test_find_transition_bad_input(walk, bandai):
     with pytest.raises(MotionError, match="different skeletons"):
         T.find_transition(walk, bandai[0])
@@ -447,6 +492,19 @@ def test_spring_and_polynomial_formulas():
     assert (f(eps) - f(0.0)) / eps == pytest.approx(v0, rel=1e-4)
     assert abs(f(d - 1e-9)) < 1e-9 and f(d + 0.1) == 0.0
     assert abs((f(d - 1e-9) - f(d - 1e-4 - 1e-9)) / 1e-4) < 1e-3
+    # the quintic through Bollo's six conditions, solved here as a linear system
+    a0 = (-8 * v0 * d - 20 * x0) / d**2
+    rows = [
+        [1, 0, 0, 0, 0, 0],
+        [0, 1, 0, 0, 0, 0],
+        [0, 0, 2, 0, 0, 0],
+        [d**k for k in range(6)],
+        [k * d ** (k - 1) if k else 0 for k in range(6)],
+        [k * (k - 1) * d ** (k - 2) if k > 1 else 0 for k in range(6)],
+    ]
+    c = np.linalg.solve(np.array(rows, dtype=float), [x0, v0, a0, 0, 0, 0])
+    tt = np.linspace(0, d, 9)
+    np.testing.assert_allclose(f(tt[:-1]), np.polyval(c[::-1], tt[:-1]), atol=1e-12)
 
 
 @pytest.mark.parametrize("method", ["polynomial", "dead_blending"])
@@ -569,6 +627,40 @@ def test_sequencer_bandai_walk_carries_on(bandai):
     assert step <= 2.0 * ref
     g = pos[:, 1, [0, 2]]
     assert np.linalg.norm(g[-1] - g[0]) > 300.0  # about 8 s of walking, in cm
+
+
+@pytest.mark.parametrize("mode", ["transition", "connection", "inertialization"])
+def test_sequencer_builtin_walk_repeats_seamlessly(walk, mode):
+    """The looping built-in walk, repeated by the stream: no jump, no added foot sliding."""
+    c = T.Clip.from_gait(T.connect(walk, walk))
+    s = T.Sequencer([c], mode=mode)
+    ft = walk.frame_time
+    poses = [s.step(0.0 if k == 0 else ft) for k in range(int(6.0 / ft))]
+    m = Motion(walk.skeleton, [p.rotations for p in poses], [p.root_position for p in poses], ft)
+    assert _max_step(m).max() <= 1.05 * _max_step(walk).max()
+    assert foot_sliding(m) <= 1.05 * foot_sliding(walk)
+    assert s.current_index == 0 and s.previous is c
+
+
+def test_different_skeletons_builtin(walk, run):
+    """Without shared data: a renamed joint is another skeleton for every operation."""
+    other = run.replace(skeleton=run.skeleton.renamed({"left_foot": "LeftFoot"}))
+    for fn in (T.connect, T.crossfade, T.inertialize, T.find_transition):
+        with pytest.raises(MotionError, match="different skeletons"):
+            fn(walk, other)
+    with pytest.raises(MotionError, match="different skeletons"):
+        T.Sequencer([walk, other])
+
+
+def test_pickles_for_worker_processes(walk, run):
+    c = T.Clip(walk, blend_in=0.5, blend_out=1.5, key_times=[1.0])
+    c2 = pickle.loads(pickle.dumps(c))
+    assert (c2.begin, c2.end, c2.blend_in, c2.blend_out) == (c.begin, c.end, 0.5, 1.5)
+    np.testing.assert_array_equal(T.crossfade(c2, run).rotations, T.crossfade(c, run).rotations)
+    s = T.Sequencer(_clips(walk, run))
+    s.step(0.5)
+    s2 = pickle.loads(pickle.dumps(s))
+    np.testing.assert_array_equal(s2.step(1.0).rotations, s.step(1.0).rotations)
 
 
 def test_sequencer_bad_input(walk, run, bandai):

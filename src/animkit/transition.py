@@ -32,7 +32,10 @@ Alignment (``align``):
   does not slide at the junction.
 * ``"none"``: b as it is.
 
-Times are seconds, positions in the motion's units, quaternions (w, x, y, z).
+Two motions go together when their skeletons have the same joint names and parents (else
+:class:`~animkit.errors.MotionError`); offsets may differ (another performer of the same
+rig), and the result is on a's skeleton. Times are seconds, positions in the motion's units,
+quaternions (w, x, y, z).
 """
 
 from __future__ import annotations
@@ -72,7 +75,10 @@ __all__ = [
     "find_transition",
     "inertialize",
     "load_clip",
+    "polynomial_decay",
     "smoothstep",
+    "spring_decay",
+    "spring_settle_time",
 ]
 
 _UP = 1
@@ -146,11 +152,9 @@ def _cat(sk: Skeleton, parts: list[PoseArrays]) -> PoseArrays:
 
 
 def _motion(sk: Skeleton, arr: PoseArrays, ft: float, name: str) -> Motion:
+    # rotations here are input frames, slerps and products of unit quaternions: unit to
+    # rounding, so they are taken as they are (input frames stay bit for bit)
     rot = np.array(arr.rotations, dtype=np.float64)
-    n = np.linalg.norm(rot, axis=-1, keepdims=True)
-    off = np.abs(n - 1.0) > 1e-12  # keep exact copies of input frames bit for bit
-    if off.any():
-        rot = np.where(off, rot / n, rot)
     return Motion._from_owned(
         sk,
         rot,
@@ -302,15 +306,24 @@ class Clip:
         m = kw.pop("motion")
         return Clip(m, **kw)
 
-    def sample_arrays(self, times: ArrayLike, frame_time: float | None = None) -> PoseArrays:
-        """Poses at ``times`` seconds *of the motion* (clamped to the used range)."""
+    def sample_arrays(self, times: ArrayLike) -> PoseArrays:
+        """Poses at ``times`` ``(T,)`` seconds *of the motion* (clamped to the used range):
+        the motion's own frames where a time is on its frame grid, else slerped."""
         m = self._motion
-        t = np.clip(np.asarray(times, dtype=np.float64), self._begin, self._end)
-        arr = m.sample_arrays(t, "clamp")
-        # times on the frame grid give the motion's own frames, bit for bit
+        t = np.clip(np.asarray(times, dtype=np.float64).reshape(-1), self._begin, self._end)
+        # times on the frame grid give the motion's own frames, bit for bit (and no slerp)
         x = t / m.frame_time
         k = np.rint(x)
         on = np.abs(x - k) < 1e-6
+        if on.all():
+            idx = np.clip(k.astype(np.int64), 0, m.num_frames - 1)
+            return PoseArrays(
+                m.rotations[idx],
+                m.root_positions[idx],
+                None if m.translations is None else m.translations[idx],
+                None if m.scales is None else m.scales[idx],
+            )
+        arr = m.sample_arrays(t, "clamp")
         if on.any():
             idx = np.clip(k[on].astype(np.int64), 0, m.num_frames - 1)
             rot = np.array(arr.rotations)
@@ -340,9 +353,10 @@ class Clip:
     # ------------------------------------------------------------ construction
 
     @classmethod
-    def from_gait(cls, motion: Motion) -> Clip:
+    def from_gait(cls, motion: Motion, *, side: Literal["right", "left"] | None = "right") -> Clip:
         """The course's walk clip from the heel strikes of
-        :func:`animkit.blending.gait_key_times` (alternating feet ``s0, s1, s2, s3, s4``).
+        :func:`animkit.blending.gait_key_times` (alternating feet ``s0, s1, s2, s3, s4``,
+        starting with a strike of ``side``'s foot; ``None``: whichever strikes first).
 
         The course's keys are (right off, right down, left off, left down, right off) with
         begin = k0, blend-in end = k1, blend-out start = k3, end = k4: begin and end on the
@@ -353,18 +367,31 @@ class Clip:
         The same rule on strikes is therefore begin = s0, blend_in = s1 (half a cycle),
         blend_out = s2 (one cycle after begin: the same foot striking), end = s4 (two
         cycles: the same foot again). ``key_times`` holds ``s0 .. s4``. On the Bandai walks
-        this gives 9% less foot sliding in ``crossfade(clip, clip)`` than strikes 0, 1, 3, 4.
+        this gives 9% less foot sliding in ``crossfade(clip, clip)`` than strikes 0, 1, 3, 4,
+        and clips of different walks that all start on the same foot join in phase.
+
+        A looping walk shorter than that (the built-in walk: two cycles, four strikes) gives
+        its clip as ``Clip.from_gait(connect(walk, walk))``.
 
         Raises:
-            MotionError: fewer than five alternating heel strikes (two gait cycles).
+            MotionError: fewer than five alternating heel strikes (two gait cycles) from the
+                first strike of ``side``.
         """
-        from .blending import gait_key_times
+        from .blending import _heel_strikes, gait_key_times
 
+        if side not in ("right", "left", None):
+            raise MotionError(f"Clip.from_gait: side must be 'right', 'left' or None, got {side!r}")
         k = gait_key_times([motion])[0]
+        if side is not None and k.size:
+            sides = {round(t / motion.frame_time): sd for t, sd in _heel_strikes(motion)}
+            if sides.get(round(k[0] / motion.frame_time)) != side[0]:
+                k = k[1:]
         if k.size < 5:
             raise MotionError(
                 f"Clip.from_gait: {motion.name or 'the motion'} has {k.size} alternating heel "
-                "strikes; a walk clip needs five (two gait cycles): give the times to Clip()"
+                f"strikes from a {side or 'first'} one; a walk clip needs five (two gait "
+                "cycles): give the times to Clip(), or for a looping walk take "
+                "Clip.from_gait(connect(walk, walk))"
             )
         return cls(motion, begin=k[0], blend_in=k[1], blend_out=k[2], end=k[4], key_times=k[:5])
 
@@ -486,15 +513,27 @@ def _as_clip(x: Any, what: str) -> Clip:
 # ------------------------------------------------------------------------------------------
 
 
+_FWD_FRAMES = 512
+
+
+def _forward(motion: Motion) -> NDArray[np.float64]:
+    """:func:`animkit.trajectory.forward_axis`, estimated over at most 512 frames spread over
+    the motion (all frames of a shorter one)."""
+    n = motion.num_frames
+    if n <= _FWD_FRAMES:
+        return forward_axis(motion)
+    return forward_axis(motion[:: math.ceil(n / _FWD_FRAMES)])
+
+
 class _Body:
     """What placement needs to know about one motion: the body joint and its forward axis."""
 
-    __slots__ = ("body", "chain", "fwd", "sk")
+    __slots__ = ("body", "fwd", "sk")
 
     def __init__(self, motion: Motion, skeleton: Skeleton | None = None) -> None:
         self.sk = motion.skeleton if skeleton is None else skeleton
         self.body = body_root(motion)
-        self.fwd = forward_axis(motion)
+        self.fwd = _forward(motion)
 
 
 def _world_body(sk: Skeleton, arr: PoseArrays, body: int):
@@ -518,6 +557,27 @@ def _world_body(sk: Skeleton, arr: PoseArrays, body: int):
     return wq, wp, pq, pp, fr
 
 
+def _chain_frames(sk: Skeleton, arr: PoseArrays, body: int):
+    """:func:`_world_body`'s frames (no scales) from the joints above the body only: their
+    local rotations and translations composed down the chain (a few joints, not full FK)."""
+    chain = []
+    j = body
+    while j >= 0:
+        chain.append(j)
+        j = int(sk.parents[j])
+    chain.reverse()
+    rot, tr = arr.rotations, arr.translations
+    q = rot[:, chain[0]]
+    p = np.asarray(arr.root_positions, dtype=np.float64)
+    pq, pp = q, p
+    for j in chain[1:]:
+        t = sk.offsets[j] if tr is None else tr[:, j]
+        pq, pp = q, p
+        p = p + quat_apply(q, t)
+        q = quat_mul(q, rot[:, j])
+    return q, p, pq, pp
+
+
 def _place(sk: Skeleton, arr: PoseArrays, body: int, q: NDArray, d: NDArray) -> PoseArrays:
     """Apply ``x -> q x + d`` to the body's world frame in every frame of ``arr``."""
     q = np.asarray(q, dtype=np.float64)
@@ -527,7 +587,10 @@ def _place(sk: Skeleton, arr: PoseArrays, body: int, q: NDArray, d: NDArray) -> 
         rot[:, 0] = quat_mul(q, rot[:, 0])
         root = quat_apply(q, arr.root_positions) + d
         return PoseArrays(rot, root, arr.translations, arr.scales)
-    wq, wp, pq, pp, _ = _world_body(sk, arr, body)
+    if arr.scales is None:
+        wq, wp, pq, pp = _chain_frames(sk, arr, body)
+    else:
+        wq, wp, pq, pp, _ = _world_body(sk, arr, body)
     pinv = quat_conjugate(pq)
     rot[:, body] = quat_mul(pinv, quat_mul(q, wq))
     n = len(rot)
@@ -646,7 +709,7 @@ def connect(a: Motion | Clip, b: Motion | Clip, *, align: Align = "facing") -> M
     arr_a = ca.sample_arrays(ca.begin + np.arange(na) * ft)
     arr_b = cb.sample_arrays(cb.begin + np.arange(nb) * ft)
     info = _Body(cb.motion, sk)
-    tf = forward_axis(ca.motion)
+    tf = _forward(ca.motion)
     q, d = _alignment(info, _slice(arr_a, slice(na - 1, na)), _slice(arr_b, slice(0, 1)), align, tf)
     arr_b = _place(sk, arr_b, info.body, q, d)
     out = _cat(sk, [_slice(arr_a, slice(0, na - 1)), arr_b])
@@ -703,8 +766,9 @@ def crossfade(
     :func:`animkit.interpolation.interpolate` (per-joint slerp, linear positions).
 
     Frames before the overlap are a's (sampled at ``a.begin + k dt``), frames after it are
-    the aligned b's, exactly. The result has a's frame interval and lasts
-    ``(a.blend_out - a.begin) + b.duration``.
+    the aligned b's, exactly. The overlap starts on a's frame grid (a's blend-out start
+    rounded to the nearest frame after begin) so that b's frames are not resampled. The
+    result has a's frame interval and lasts ``(a.blend_out - a.begin) + b.duration``.
 
     Raises:
         MotionError: different skeletons, ``duration`` negative / NaN / longer than the
@@ -714,23 +778,27 @@ def crossfade(
     _check_align(align, ca.skeleton)
     sk = ca.skeleton
     ft = ca.motion.frame_time
-    lead = ca.blend_out - ca.begin
+    lead = round((ca.blend_out - ca.begin) / ft) * ft  # the switch on a's frame grid
     n = _grid_count(lead + cb.duration, ft)
     t = np.arange(n) * ft
-    k0 = int(np.searchsorted(t, lead - _EPS_T))  # first overlap frame
-    k1 = int(np.searchsorted(t, lead + span + _EPS_T))  # first frame after the overlap
+    # blended frames: strictly inside the overlap (its end frames are a's and b's own)
+    if span > 0:
+        k0 = int(np.searchsorted(t, lead + _EPS_T))
+        k1 = max(int(np.searchsorted(t, lead + span - _EPS_T)), k0)
+    else:  # no overlap: b from a's blend-out start on, as a connection
+        k0 = k1 = int(np.searchsorted(t, lead - _EPS_T))
     arr_a = ca.sample_arrays(ca.begin + t[:k1])
-    arr_b = cb.sample_arrays(cb.begin + (t[k0:] - lead))
+    arr_b = cb.sample_arrays(cb.begin + np.maximum(t[k0:] - lead, 0.0))
     info = _Body(cb.motion, sk)
     src = cb.sample_arrays([cb.begin])
-    dst = ca.sample_arrays([ca.blend_out])
-    q, d = _alignment(info, dst, src, align, forward_axis(ca.motion))
+    dst = ca.sample_arrays([ca.begin + lead])
+    q, d = _alignment(info, dst, src, align, _forward(ca.motion))
     arr_b = _place(sk, arr_b, info.body, q, d)
     if k1 > k0:
         m = k1 - k0
         ov_a = _motion(sk, _slice(arr_a, slice(k0, k1)), ft, "")
         ov_b = _motion(sk, _slice(arr_b, slice(0, m)), ft, "")
-        w = smoothstep((t[k0:k1] - lead) / span) if span > 0 else np.ones(m)
+        w = smoothstep((t[k0:k1] - lead) / span)
         mix = interpolate(ov_a, ov_b, w)
         mid = PoseArrays(mix.rotations, mix.root_positions, mix.translations, mix.scales)
         out = _cat(sk, [_slice(arr_a, slice(0, k0)), mid, _slice(arr_b, slice(m, None))])
@@ -818,7 +886,10 @@ def find_transition(
         )
     fa = _pose_features(ma, _Body(ma), vs)
     fb = _pose_features(mb, _Body(mb), vs)
-    d = (fa * fa).sum(1)[:, None] + (fb * fb).sum(1)[None, :] - 2.0 * (fa @ fb.T)
+    d = fa @ fb.T  # |x - y|^2 = |x|^2 + |y|^2 - 2 x.y, in place
+    d *= -2.0
+    d += np.einsum("ij,ij->i", fa, fa)[:, None]
+    d += np.einsum("ij,ij->i", fb, fb)[None, :]
     np.maximum(d, 0.0, out=d)
     na, nb = len(fa) - w + 1, len(fb) - w + 1
     cost = np.array(d[:na, :nb])
@@ -937,7 +1008,8 @@ def inertialize(
       linear; the velocity itself decays with ``halflife``) and crossfaded into b with
       :func:`smoothstep` over ``duration`` (default 0.3 s).
 
-    The first frame at the switch equals a's pose there and the velocity carries on.
+    The first frame at the switch equals a's pose there and the velocity carries on; the
+    switch is on a's frame grid (``at`` rounded to the nearest frame after a's begin).
 
     Raises:
         MotionError: different skeletons, ``at`` outside a's range or NaN, ``halflife`` or
@@ -965,7 +1037,8 @@ def inertialize(
             )
     sk = ca.skeleton
     ft = ca.motion.frame_time
-    lead = t_at - ca.begin
+    lead = round((t_at - ca.begin) / ft) * ft  # the switch on a's frame grid
+    t_at = ca.begin + lead
     n = _grid_count(lead + cb.duration, ft)
     t = np.arange(n) * ft
     k0 = int(np.searchsorted(t, lead - _EPS_T))  # first frame of b
@@ -976,7 +1049,7 @@ def inertialize(
     # the two poses either side of the switch (unclamped a: its own motion's frames)
     pa = ca.motion.sample_arrays([max(t_at - ft, 0.0), t_at], "clamp")
     pb = cb.sample_arrays([cb.begin, cb.begin + ft])
-    tf = forward_axis(ca.motion)
+    tf = _forward(ca.motion)
     q, d = _alignment(info, _slice(pa, slice(1, 2)), _slice(pb, slice(0, 1)), align, tf)
     arr_b = _place(sk, arr_b, info.body, q, d)
     pb = _place(sk, pb, info.body, q, d)
@@ -986,11 +1059,17 @@ def inertialize(
     pb = _full_arrays(sk, pb, 2, tr, False)
     arr_b = _full_arrays(sk, arr_b, len(s), tr, sc)
     x_rot, v_rot, x_root, v_root, x_tr, v_tr, wa = _local_offsets(pa, pb, ft, tr)
+    # frames after the decay are b's own: the spring's factor is below 2^-120 after 60
+    # halflives; the polynomial and the dead blend end at ``duration``
+    cut = 60.0 * hl if method == "spring" else dur
+    nw = int(np.searchsorted(s, cut, side="right"))
+    rest = _slice(arr_b, slice(nw, None))
+    arr_b = _slice(arr_b, slice(0, nw))
+    s = s[:nw]
     if method == "dead_blending":
         lam = math.log(2.0) / hl
         ext = (1.0 - np.exp(-lam * s)) / lam  # integral of the decaying velocity
-        wa_lin = wa
-        e_rot = quat_mul(quat_from_rotvec(wa_lin[None] * ext[:, None, None]), pa.rotations[1][None])
+        e_rot = quat_mul(quat_from_rotvec(wa[None] * ext[:, None, None]), pa.rotations[1][None])
         va = (pa.root_positions[1] - pa.root_positions[0]) / ft
         e_root = pa.root_positions[1] + va * ext[:, None]
         e_tr = None
@@ -1014,7 +1093,7 @@ def inertialize(
         if tr:
             trn = arr_b.translations + dec(x_tr[None], v_tr[None], s[:, None, None])
         part_b = PoseArrays(rot, root, trn, arr_b.scales)
-    out = _cat(sk, [arr_a, part_b])
+    out = _cat(sk, [arr_a, part_b, rest])
     return _motion(sk, out, ft, _name(ca, cb, ">"))
 
 

@@ -3,21 +3,24 @@
 * :func:`guess_mapping`: source joint name -> target joint name for the common naming
   conventions (CMU BVH and ASF, Mixamo, Bandai Namco, MakeHuman, the built-in humanoid,
   cgspeed/delfem2, ...). Names are normalised (namespace prefixes such as ``mixamorig:``,
-  case, separators, side markers ``Left``/``Right``/``L``/``R``/``_l``/``_r``), the limbs and
-  the spine are found from the hierarchy (hips = the common ancestor of the thighs and the
-  spine, chest = the common ancestor of the arms and the head) and each limb joint gets a
-  canonical role (clavicle, upper arm, forearm, hand, thigh, shin, foot, toe per side) by name,
-  else by its place in the chain. Spine and neck chains of different lengths are matched end
-  to end. Joints left over with the same normalised name are paired too.
+  case, separators, rig prefixes such as ``Bip01``, side markers
+  ``Left``/``Right``/``L``/``R``/``_l``/``_r``); feet, hands and head are found by name, the
+  hips as the common ancestor of the feet and the head and hands, the chest as that of the
+  hands and the head; each limb joint gets a canonical role (clavicle, upper arm, forearm,
+  hand, thigh, shin, foot, toe per side) by name, else by its place in the chain. Without
+  telling names (``node_7``) the limbs come from the hierarchy and the rest pose. Spine and
+  neck chains of different lengths are matched end to end. Joints left over with the same
+  normalised name are paired too.
 * :func:`retarget`: world-space rotation transfer relative to each rest pose. For each mapped
   pair the target's world orientation is the source's world change since its rest pose
   applied to the target's rest orientation, after a per-bone *rest correction*: the rotation
   that turns the target's rest bone directions onto the source's (so an A-pose target follows
   a T-pose source). Unmapped target joints keep their rest rotation. The body's path is scaled
-  by the ratio of leg lengths (which also converts units), the facing comes with the hips'
-  rotation, and the source's foot contacts are kept: the target's feet are pinned over each
-  contact with analytic two-bone leg IK (:func:`animkit.ik.solve_motion`), the correction
-  blended in and out over :data:`BLEND_SECONDS`.
+  by the ratio of leg lengths (which also converts units) and set on the floor (y = 0), the
+  facing comes with the hips' rotation, and the source's foot contacts are kept: the
+  target's feet are pinned over each contact with analytic two-bone leg IK
+  (:func:`animkit.ik.solve_motion`), the correction blended in and out over
+  :data:`BLEND_SECONDS`.
 * :func:`retarget_report`: the self-check: bone-direction error (degrees) of the mapped bones
   and the foot sliding of source and result.
 """
@@ -71,8 +74,18 @@ def _strip_namespace(name: str) -> str:
     return re.split(r"[:|]", name)[-1]
 
 
+_RIG_PREFIXES = frozenset({"b", "bip", "bip01", "bip001", "def", "jnt", "j", "bn", "bone", "cc"})
+
+
 def _norm(name: str) -> str:
-    return re.sub(r"[^a-z0-9]", "", name.lower())
+    """Lower case without separators, rig prefixes (``Bip01``, ``b_``, ``DEF-``...) or
+    trailing numbers after a separator (``spine_01``, ``b_Hip_01``)."""
+    tokens = [t for t in re.split(r"[^A-Za-z0-9]+", name) if t]
+    while len(tokens) > 1 and tokens[0].lower() in _RIG_PREFIXES:
+        tokens = tokens[1:]
+    while len(tokens) > 1 and tokens[-1].isdigit():
+        tokens = tokens[:-1]
+    return "".join(tokens).lower()
 
 
 def _split_side(name: str, names: frozenset[str]) -> tuple[str, str | None]:
@@ -116,8 +129,9 @@ def _skeleton_of(obj: Any, arg: str) -> Skeleton:
 class _Body:
     """Roles of one skeleton's joints, found from names and the hierarchy."""
 
-    def __init__(self, sk: Skeleton) -> None:
+    def __init__(self, sk: Skeleton, positions: NDArray | None = None) -> None:
         self.sk = sk
+        self.pos = sk.rest_positions() if positions is None else np.asarray(positions)
         n = len(sk)
         names = frozenset(_strip_namespace(x) for x in sk.names)
         self.base: list[str] = []
@@ -172,18 +186,22 @@ class _Body:
             hands = self._named(s, frozenset({"wrist"})) or self._named(s, frozenset({"hand"}))
             if hands:
                 r[f"hand_{s}"] = min(hands, key=lambda j: (self.depth[j], j))
-        if "foot_l" not in r or "foot_r" not in r:
+        if any(f"{k}_{s}" not in r for k in ("foot", "hand") for s in ("l", "r")):
             self._topology_limbs()
-        heads = [j for j in range(len(self.sk)) if self.side[j] is None and self.base[j] == "head"]
+        heads = [
+            j for j in range(len(self.sk)) if self.side[j] is None and self.base[j] in _HEAD_NAMES
+        ]
         if heads:
             r["head"] = min(heads, key=lambda j: (self.depth[j], j))
         # spine: the hips are the common ancestor of the thighs' feet and the head (or arms)
         upper = [r[k] for k in ("head", "hand_l", "hand_r") if k in r]
-        if "foot_l" in r and "foot_r" in r and upper:
+        if "hips" in r:
+            pass
+        elif "foot_l" in r and "foot_r" in r and upper:
             r["hips"] = self.lca([r["foot_l"], r["foot_r"], *upper])
         elif upper or "foot_l" in r:
             r["hips"] = body_root(self.sk)
-        if "hand_l" in r and "hand_r" in r:
+        if "hand_l" in r and "hand_r" in r and "chest" not in r:
             top = [r["hand_l"], r["hand_r"]] + ([r["head"]] if "head" in r else [])
             chest = self.lca(top)
             if "hips" in r and chest != r["hips"] and r["hips"] in self.ancestors(chest):
@@ -200,7 +218,9 @@ class _Body:
         chain = self.path(r["hips"], foot)[:-1]  # hips (excl.) .. above the foot
         self._assign(s, chain, ["thigh", "shin"])
         toes = self._named(s, _ROLE_NAMES["toe"], self.sk.descendants(foot))
-        if toes:
+        if f"toe_{s}" in r:
+            pass
+        elif toes:
             r[f"toe_{s}"] = min(toes, key=lambda j: (self.depth[j], j))
         elif self.children[foot]:
             r[f"toe_{s}"] = self.children[foot][0]
@@ -217,12 +237,11 @@ class _Body:
         named: dict[str, int] = {}
         for role in roles[::-1]:  # bottom first: forearm before upper arm before clavicle
             words = _ROLE_NAMES[role]
-            if role == "upper_arm" and any(
-                self.base[j] in {"clavicle", "collar", "collarbone"} for j in free
-            ):
-                words = words  # "shoulder" is the upper arm when a collar exists
-            elif role == "upper_arm":
-                words = words - {"shoulder"} if any(self.base[j] == "arm" for j in free) else words
+            # "shoulder" is the upper arm (mocapbank's LeftCollar/LeftShoulder, or a plain
+            # Shoulder/Elbow/Wrist arm) unless an "arm" joint is the upper arm (CMU, Mixamo)
+            collar = any(self.base[j] in {"clavicle", "collar", "collarbone"} for j in free)
+            if role == "upper_arm" and not collar and any(self.base[j] == "arm" for j in free):
+                words = words - {"shoulder"}
             hits = [j for j in free if self.base[j] in words]
             if role == "clavicle" and not hits:
                 continue
@@ -243,27 +262,80 @@ class _Body:
             named[role] = above[-1]
             last = above[-1]
         for role, j in named.items():
-            r[f"{role}_{s}"] = j
+            r.setdefault(f"{role}_{s}", j)
 
     def _topology_limbs(self) -> None:
-        """Feet and hands of a skeleton without side names: the two lowest leaves are the
-        feet's toe ends, the two leaves farthest out sideways the hands; +X is the left."""
-        sk = self.sk
-        pos = sk.rest_positions()
+        """Limbs of a skeleton whose names do not tell (``node_7``...), from its rest pose
+        (Y-up): the two lowest leaves end the legs, the two leaves farthest apart sideways
+        above the hips end the arms, the highest other leaf the head; the toes point forward
+        and the left is up x forward. In each limb the two longest consecutive links are the
+        thigh and shin (upper arm and forearm); the joint after them is the foot (hand).
+        Nothing is set unless the result looks like a biped."""
+        sk, pos = self.sk, self.pos
+        height = max(sk.height(), 1e-12)
         leaves = [j for j in range(len(sk)) if not self.children[j]]
-        if len(leaves) < 4:
+        if len(leaves) < 5:
             return
-        low = sorted(leaves, key=lambda j: pos[j, 1])[:2]
-        rest = [j for j in leaves if j not in low]
-        wide = sorted(rest, key=lambda j: -abs(pos[j, 0]))[:2]
-        for tip in low:
-            s = "l" if pos[tip, 0] > 0 else "r"
+        y = pos[:, 1]
+        feet = sorted(leaves, key=lambda j: (y[j], j))[:2]
+        lat = pos[feet[0]] - pos[feet[1]]
+        lat[1] = 0.0
+        if np.linalg.norm(lat) < 0.03 * height:
+            return
+        lat = _unit(lat)
+        low_hips = self.lca(feet)
+        above = [j for j in leaves if j not in feet and y[j] > y[low_hips]]
+        if len(above) < 3:
+            return
+        d = (pos[above] - pos[low_hips]) @ lat
+        hands = [above[int(np.argmax(d))], above[int(np.argmin(d))]]
+        if not d.max() > 0.0 > d.min():
+            return
+        head_tip = max((j for j in above if j not in hands), key=lambda j: (y[j], -j))
+        fwd = np.zeros(3)
+        for tip in feet:
             anc = self.ancestors(tip)
-            if len(anc) >= 4:
-                self.roles.setdefault(f"foot_{s}", anc[1])
-        for tip in wide:
-            s = "l" if pos[tip, 0] > 0 else "r"
-            self.roles.setdefault(f"hand_{s}", tip)
+            if len(anc) > 1:
+                fwd += pos[tip] - pos[anc[1]]
+        fwd[1] = 0.0
+        fwd -= np.dot(fwd, lat) * lat
+        if np.linalg.norm(fwd) < 1e-3 * height:
+            return
+        left = np.cross([0.0, 1.0, 0.0], _unit(fwd))
+        sides = {}
+        for pair, kind in ((feet, "leg"), (hands, "arm")):
+            a, b = pair
+            sides[kind] = (a, b) if np.dot(pos[a] - pos[b], left) > 0 else (b, a)
+        hips = self.lca([*feet, *hands])
+        chest = self.lca([*hands, head_tip])
+        if chest == hips or hips not in self.ancestors(chest) or y[chest] <= y[hips]:
+            return
+        found: dict[str, int] = {}
+        for kind, base, names in (
+            ("leg", hips, ("thigh", "shin", "foot", "toe")),
+            ("arm", chest, ("upper_arm", "forearm", "hand", None)),
+        ):
+            for s, tip in zip("lr", sides[kind], strict=True):
+                path = self.path(base, tip)
+                if len(path) < 3:
+                    return
+                seg = np.linalg.norm(np.diff(pos[path], axis=0), axis=-1)
+                k = int(np.argmax(seg[:-1] + seg[1:]))
+                if seg[k] + seg[k + 1] < 0.2 * height:
+                    return
+                for off, role in enumerate(names):
+                    if role is not None and k + off < len(path):
+                        found[f"{role}_{s}"] = path[k + off]
+                if kind == "arm" and k >= 1:
+                    found[f"clavicle_{s}"] = path[k - 1]
+        if y[found["foot_l"]] >= y[hips] or y[found["foot_r"]] >= y[hips]:
+            return
+        neck = self.path(chest, head_tip)
+        has_site = np.any(sk.end_site_parents == head_tip)
+        found["head"] = head_tip if has_site or len(neck) < 2 else neck[-2]
+        found["hips"], found["chest"] = hips, chest
+        for role, j in found.items():
+            self.roles.setdefault(role, j)
 
     def spine(self) -> list[int]:
         r = self.roles
@@ -293,18 +365,39 @@ def _match_chains(a: list[int], b: list[int]) -> list[tuple[int, int]]:
     return sorted(pairs)
 
 
+def _pose_positions(obj: Any) -> NDArray:
+    """``(J, 3)`` joint positions of the pose that stands for ``obj`` in the topology
+    fallback: a skeleton's rest, a posture, a character's rest posture, a motion's frame 0."""
+    if isinstance(obj, Skeleton):
+        return obj.rest_positions()
+    if isinstance(obj, Posture):
+        return obj.joint_positions()
+    rest = getattr(obj, "rest_posture", None)
+    if isinstance(rest, Posture):
+        return rest.joint_positions()
+    if isinstance(obj, Motion) and obj.num_frames:
+        return obj.posture(0).joint_positions()
+    return _skeleton_of(obj, "object").rest_positions()
+
+
 def guess_mapping(src: Any, dst: Any) -> dict[str, str]:
     """Source joint name -> target joint name for two humanoid skeletons.
 
     Args:
         src, dst: each a :class:`Skeleton`, :class:`Motion`, :class:`Posture` or
-            :class:`~animkit.Character` (its skeleton is used).
+            :class:`~animkit.Character`: its skeleton's names and hierarchy, and for
+            skeletons without telling names its pose (a Skeleton's rest, a Posture, a
+            Character's rest posture, a Motion's frame 0; Y-up).
 
     Returns:
-        The mapping, in source joint order. Joints without a counterpart are left out.
+        The mapping, in source joint order. Joints without a counterpart are left out (an
+        empty dict when nothing matches).
+
+    Raises:
+        MotionError: ``src`` or ``dst`` has no skeleton.
     """
     ska, skb = _skeleton_of(src, "src"), _skeleton_of(dst, "dst")
-    a, b = _Body(ska), _Body(skb)
+    a, b = _Body(ska, _pose_positions(src)), _Body(skb, _pose_positions(dst))
     pairs: dict[int, int] = {}
     used: set[int] = set()
 
@@ -425,23 +518,98 @@ def _leaf_points(sk: Skeleton, j: int, pos: NDArray, es: NDArray) -> NDArray | N
     return None
 
 
-def _fit_rotation(u: NDArray, v: NDArray) -> NDArray:
-    """The rotation (w, x, y, z) taking unit directions ``u (n, 3)`` onto ``v (n, 3)`` best
-    (Kabsch); the shortest arc for one direction or parallel ones."""
-    if len(u) == 1 or np.linalg.matrix_rank(u, tol=0.05) < 2:
-        return quat_between(u[0], v[0])
-    h = u.T @ v
-    uu, _, vt = np.linalg.svd(h)
-    d = np.sign(np.linalg.det(vt.T @ uu.T))
-    m = vt.T @ np.diag([1.0, 1.0, d]) @ uu.T
-    return matrix_to_quat(m)
+def _frame(p: NDArray, q: NDArray | None) -> NDArray | None:
+    """An orthonormal frame (columns) with its first axis along ``p`` and its second in the
+    plane of ``p`` and ``q``; ``None`` when ``q`` is missing or nearly parallel to ``p``."""
+    if q is None:
+        return None
+    e1 = _unit(p)
+    e2 = q - np.dot(q, e1) * e1
+    if np.linalg.norm(e2) < 0.1 * np.linalg.norm(q):
+        return None
+    e2 = _unit(e2)
+    return np.stack([e1, e2, np.cross(e1, e2)], axis=1)
 
 
-@dataclass(frozen=True)
-class _Plan:
-    pairs: dict[int, int]
-    corrections: NDArray  # (n, 4) per mapped target joint: world rest correction
-    scale: float
+def _align(u: NDArray, v: NDArray, u2: NDArray | None, v2: NDArray | None) -> NDArray:
+    """The rotation taking the primary direction ``u`` exactly onto ``v`` and the secondary
+    direction ``u2`` as close as it can onto ``v2`` (aim and up); the shortest arc without a
+    usable secondary direction."""
+    fu, fv = _frame(u, u2), _frame(v, v2)
+    if fu is None or fv is None:
+        return quat_between(u, v)
+    return matrix_to_quat(fv @ fu.T)
+
+
+def _primary(group: list[tuple[int, int, int, int]], side: list[str | None]) -> tuple:
+    """Of one segment's bones, the primary one (along a central chain: the spine from the
+    pelvis, the neck from the chest; else the first) and the bones giving the sideways
+    direction (a left and a right one, else the others)."""
+    central = [b for b in group if side[b[1]] is None]
+    prim = central[0] if central else group[0]
+    left = [b for b in group if side[b[1]] == "l"]
+    right = [b for b in group if side[b[1]] == "r"]
+    if left and right:
+        return prim, (left[0], right[0])
+    others = [b for b in group if b is not prim]
+    return prim, (others[0], None) if others else None
+
+
+def _rest_corrections(
+    pairs: dict[int, int],
+    ska: Skeleton,
+    skb: Skeleton,
+    pa0: NDArray,
+    pb0: NDArray,
+    side_a: list[str | None],
+    esa: NDArray,
+    esb: NDArray,
+) -> tuple[dict[int, NDArray], dict[int, int]]:
+    """Per mapped source joint, the world rotation that turns the target's rest bone
+    directions onto the source's: the primary bone exactly, the sideways direction (hip to
+    hip, shoulder to shoulder) as well as the shapes allow.
+
+    Also the *driver* of each mapped source joint whose primary bone is turned by an unmapped
+    joint sitting at the same place (CMU's zero-length ``Spine1`` carries a ``Neck`` joint
+    that turns the upper chest up to ``Neck1``): the target takes that joint's rotation."""
+    groups: dict[int, list] = {s: [] for s in pairs}
+    eps = _COINCIDENT * max(ska.height(), 1e-12)
+    drivers: dict[int, int] = {}
+    for b in _bone_pairs(pairs, ska, skb, pa0, pb0):
+        groups[b[0]].append(b)
+    corr: dict[int, NDArray] = {}
+
+    def du(b):
+        return _unit(pb0[b[3]] - pb0[b[2]])
+
+    def dv(b):
+        return _unit(pa0[b[1]] - pa0[b[0]])
+
+    for s, t in pairs.items():
+        g = groups[s]
+        if g:
+            prim, sec = _primary(g, side_a)
+            between = _ancestors(ska, int(ska.parents[prim[1]]))
+            between = between[: between.index(s)] if s in between else []
+            if (
+                between
+                and between[0] not in pairs
+                and all(np.linalg.norm(pa0[k] - pa0[s]) <= eps for k in between)
+            ):
+                drivers[s] = between[0]
+            u2 = v2 = None
+            if sec is not None:
+                a, b = sec
+                u2 = du(a) - (du(b) if b is not None else 0.0)
+                v2 = dv(a) - (dv(b) if b is not None else 0.0)
+            corr[s] = _align(du(prim), dv(prim), u2, v2)
+            continue
+        ea, eb = _leaf_points(ska, s, pa0, esa), _leaf_points(skb, t, pb0, esb)
+        if ea is not None and eb is not None:
+            corr[s] = quat_between(eb - pb0[t], ea - pa0[s])
+        else:
+            corr[s] = np.array([1.0, 0.0, 0.0, 0.0])
+    return corr, drivers
 
 
 def _leg_length(body: _Body, pos: NDArray) -> float | None:
@@ -469,7 +637,8 @@ def retarget(
         motion: the source motion.
         target: a :class:`Skeleton` (rest pose: identity rotations), a
             :class:`~animkit.Character` (its rest posture) or a :class:`Posture` giving the
-            target's rest pose (e.g. an A-pose).
+            target's rest pose (e.g. an A-pose); a :class:`Motion` stands for its skeleton.
+            Both are Y-up (convert Z-up files first, :func:`animkit.editing.convert`).
         mapping: source joint name -> target joint name (default :func:`guess_mapping`).
         pin_feet: keep the source's foot contacts with leg IK (``False``: the plain rotation
             transfer, whose bone directions follow the source's exactly).
@@ -477,15 +646,19 @@ def retarget(
     Returns:
         A :class:`Motion` of the target skeleton at the source's frame time, in the target's
         units: world rotations transferred relative to the rest poses (with the per-bone rest
-        correction), the body's path scaled by the leg-length ratio, feet pinned over the
-        source's foot contacts.
+        correction), the body's path scaled by the leg-length ratio and on the floor, feet
+        pinned over the source's foot contacts. Joint limits and hinges of the target are
+        not enforced (the source's rotations are kept as they are).
 
     Raises:
         MotionError: not a motion, non-finite values, a mapping naming unknown joints, or no
             joints mapped.
     """
     if not isinstance(motion, Motion):
-        raise MotionError(f"motion: expected an animkit.Motion, got {type(motion).__name__}")
+        hint = ""
+        if hasattr(motion, "to_motion"):
+            hint = " (sample a KeyframeMotion with .to_motion(fps))"
+        raise MotionError(f"motion: expected an animkit.Motion, got {type(motion).__name__}{hint}")
     for what, arr in (("rotations", motion.rotations), ("root_positions", motion.root_positions)):
         if not np.all(np.isfinite(arr)):
             raise MotionError(f"motion.{what}: contains NaN or infinite values")
@@ -494,7 +667,7 @@ def retarget(
     rest_b = _rest_posture(target)
     ska, skb = motion.skeleton, rest_b.skeleton
     if mapping is None:
-        mapping = guess_mapping(ska, skb)
+        mapping = guess_mapping(motion, rest_b)
         if not mapping:
             raise MotionError("mapping: no joints of the two skeletons could be matched")
     pairs = _check_mapping(mapping, ska, skb)
@@ -508,19 +681,8 @@ def retarget(
     esb = _end_sites_world(rest_b)
 
     # per-bone rest correction: target rest bone directions onto the source's
-    bones = _bone_pairs(pairs, ska, skb, pa0, pb0)
-    dirs: dict[int, tuple[list[NDArray], list[NDArray]]] = {s: ([], []) for s in pairs}
-    for s, s2, t, t2 in bones:
-        dirs[s][0].append(_unit(pb0[t2] - pb0[t]))
-        dirs[s][1].append(_unit(pa0[s2] - pa0[s]))
-    corr: dict[int, NDArray] = {}
-    for s, t in pairs.items():
-        u, v = dirs[s]
-        if not u:
-            ea, eb = _leaf_points(ska, s, pa0, esa), _leaf_points(skb, t, pb0, esb)
-            if ea is not None and eb is not None:
-                u, v = [_unit(eb - pb0[t])], [_unit(ea - pa0[s])]
-        corr[s] = _fit_rotation(np.array(u), np.array(v)) if u else np.array([1.0, 0, 0, 0])
+    body_a = _Body(ska, _pose_positions(motion))
+    corr, drivers = _rest_corrections(pairs, ska, skb, pa0, pb0, body_a.side, esa, esb)
 
     # world transfer: W_b(f) = W_a(f) * W_a0^-1 * C * W_b0
     wa = world_rotations(ska, motion.rotations)  # (F, Ja, 4)
@@ -530,7 +692,8 @@ def retarget(
     for j in range(len(skb)):
         s = inv.get(j)
         if s is not None:
-            delta = quat_mul(wa[:, s], quat_conjugate(qa0[s]))
+            d = drivers.get(s, s)
+            delta = quat_mul(wa[:, d], quat_conjugate(qa0[d]))
             wb[:, j] = quat_mul(delta, quat_mul(corr[s], qb0[j]))
         elif skb.parents[j] >= 0:
             wb[:, j] = quat_mul(wb[:, skb.parents[j]], rest_local_b[j])
@@ -539,7 +702,7 @@ def retarget(
     rot_b = local_rotations(skb, wb)
 
     # the body's path, scaled by the leg lengths
-    body_a, body_b = _Body(ska), _Body(skb)
+    body_b = _Body(skb, pb0)
     la, lb = _leg_length(body_a, pa0), _leg_length(body_b, pb0)
     if la and lb:
         scale = lb / la
@@ -550,7 +713,7 @@ def retarget(
         hips_a = min(pairs, key=lambda i: (len(_ancestors(ska, i)), i))
     hips_b = pairs[hips_a]
     fa = forward_kinematics_arrays(
-        ska, motion.rotations, motion.root_positions, motion.translations, None
+        ska, motion.rotations, motion.root_positions, motion.translations, motion.scales
     )
     path = fa.positions[:, hips_a] * scale  # (F, 3) where the target's hips go
     trans_b = rest_b.local_translations()
@@ -563,15 +726,72 @@ def retarget(
         translations[:, hips_b] = local
         root = np.broadcast_to(rest_b.root_position, (nf, 3)).copy()
     keep_translations = rest_b.translations is not None or hips_b != 0
-    result = Motion(
-        skb,
-        rot_b,
-        root,
-        motion.frame_time,
-        translations=translations if keep_translations else None,
-        name=motion.name,
-    )
-    return _pin_feet(motion, result, pairs, wb) if pin_feet else result
+
+    def build() -> Motion:
+        return Motion(
+            skb,
+            rot_b,
+            root,
+            motion.frame_time,
+            translations=translations if keep_translations else None,
+            name=motion.name,
+        )
+
+    result = build()
+    feet = _Feet(motion, body_a, pairs)
+    # the floor: the target's feet touch y = 0 where the source's feet are planted
+    dy = _floor_height(result, feet)
+    if dy != 0.0:
+        if hips_b == 0:
+            root[:, 1] -= dy
+        else:
+            translations[:, hips_b] -= quat_apply(quat_conjugate(qb0[p]), [0.0, dy, 0.0])
+        result = build()
+    return _pin_feet(result, feet, wb) if pin_feet else result
+
+
+class _Feet:
+    """The source's foot contacts per side and the target joints they map to."""
+
+    def __init__(self, source: Motion, body_a: _Body, pairs: dict[int, int]) -> None:
+        feet_a = find_feet(source.skeleton, source)
+        contacts = foot_contacts(source, feet_a)
+        col = {j: k for k, j in enumerate(feet_a)}
+        #: per side: (target ankle, target toe or None, ankle contacts, toe contacts or None)
+        self.sides: list[tuple[int, int | None, NDArray, NDArray | None]] = []
+        for s in ("l", "r"):
+            fa = body_a.roles.get(f"foot_{s}")
+            ta = body_a.roles.get(f"toe_{s}")
+            if fa is None or fa not in pairs or fa not in col:
+                continue
+            toe = ta is not None and ta in pairs and ta in col
+            self.sides.append(
+                (
+                    pairs[fa],
+                    pairs[ta] if toe else None,
+                    contacts[:, col[fa]],
+                    contacts[:, col[ta]] if toe else None,
+                )
+            )
+
+
+def _floor_height(result: Motion, feet: _Feet) -> float:
+    """Where the target's floor is: the 10th percentile over the source's contact frames of
+    the height of the planted foot's lowest point (joints and end sites from the ankle
+    down; a low percentile, as frames flagged planted include a foot just landing or about
+    to lift); 0 without contacts."""
+    sk = result.skeleton
+    pos = result.joint_positions()
+    es = result.end_site_positions() if sk.num_end_sites else np.zeros((len(result), 0, 3))
+    lows = []
+    for fb, _, c_f, c_t in feet.sides:
+        joints = [fb, *sk.descendants(fb)]
+        sites = np.nonzero(np.isin(sk.end_site_parents, joints))[0]
+        y = np.concatenate([pos[:, joints, 1], es[:, sites, 1]], axis=1).min(axis=1)
+        planted = c_f if c_t is None else (c_f | c_t)
+        lows.append(y[planted])
+    low = np.concatenate(lows) if lows else np.zeros(0)
+    return float(np.percentile(low, 10)) if low.size else 0.0
 
 
 def _ancestors(sk: Skeleton, j: int) -> list[int]:
@@ -632,39 +852,40 @@ def _intervals(c: NDArray) -> list[tuple[int, int]]:
     return list(zip(np.nonzero(d == 1)[0], np.nonzero(d == -1)[0], strict=True))
 
 
-def _pin_feet(source: Motion, result: Motion, pairs: dict[int, int], wb: NDArray) -> Motion:
-    """Pin the target's ankles over the source's foot contacts with analytic leg IK."""
+def _pin_feet(result: Motion, feet: _Feet, wb: NDArray) -> Motion:
+    """Pin the target's ankles over the source's foot contacts with analytic leg IK: each
+    contact interval holds the ankle (or, once the heel is up, the toe) at its mean position
+    over the interval, the correction fading in and out over :data:`BLEND_SECONDS`."""
     from .ik import solve_motion
 
-    ska, skb = source.skeleton, result.skeleton
-    body_a = _Body(ska)
-    feet_a = find_feet(ska, source)
-    contacts = foot_contacts(source, feet_a)
-    col = {j: k for k, j in enumerate(feet_a)}
+    skb = result.skeleton
     pos = result.joint_positions()
     blend = max(round(BLEND_SECONDS / result.frame_time), 1)
     targets: dict[str, NDArray] = {}
     orient: dict[str, NDArray] = {}
-    for s in ("l", "r"):
-        fa = body_a.roles.get(f"foot_{s}")
-        ta = body_a.roles.get(f"toe_{s}")
-        if fa is None or fa not in pairs or fa not in col:
-            continue
-        fb = pairs[fa]
+    for fb, tb, c_f, c_t in feet.sides:
         if skb.parents[fb] < 0 or skb.parents[skb.parents[fb]] < 0:
             continue
         off = np.zeros((len(result), 3))
-        c_f = contacts[:, col[fa]]
         active = c_f.copy()
         for a, b in _intervals(c_f):
             off[a:b] = pos[a:b, fb].mean(axis=0) - pos[a:b, fb]
-        if ta is not None and ta in pairs and ta in col:
-            tb = pairs[ta]
-            c_t = contacts[:, col[ta]]
-            for a, b in _intervals(c_t):
-                pin = pos[a:b, tb].mean(axis=0)
-                only = ~c_f[a:b]
-                off[a:b][only] = (pin - pos[a:b, tb])[only]
+        if tb is not None and c_t is not None:
+            # heel up, toe down: the toe stays where the pinned foot left it or where it
+            # will be when the heel comes down (between two such, it moves from the one to
+            # the other), else at its mean over the interval
+            nf = len(result)
+            for a, b in _intervals(c_t & ~c_f):
+                before = pos[a - 1, tb] + off[a - 1] if a > 0 and c_f[a - 1] else None
+                after = pos[b, tb] + off[b] if b < nf and c_f[b] else None
+                if before is not None and after is not None:
+                    u = _smooth((np.arange(a, b) - a + 1.0) / (b - a + 1.0))[:, None]
+                    pin = before * (1.0 - u) + after * u
+                elif before is not None or after is not None:
+                    pin = before if before is not None else after
+                else:
+                    pin = pos[a:b, tb].mean(axis=0)
+                off[a:b] = pin - pos[a:b, tb]
             active |= c_t
         full, used = _spread(off, active, blend)
         tg = np.where(used[:, None], pos[:, fb] + full, np.nan)
@@ -672,10 +893,32 @@ def _pin_feet(source: Motion, result: Motion, pairs: dict[int, int], wb: NDArray
         orient[skb.names[fb]] = np.where(used[:, None], wb[:, fb], np.nan)
     if not targets:
         return result
-    return solve_motion(result, targets, method="analytic", orientations=orient)
+    # solved on a copy without hinges and limits: the transferred rotations do not keep the
+    # target's joint limits either, and a clamped ankle would turn the planted foot
+    free = Skeleton(skb.names, skb.parents, skb.offsets, name=skb.name)
+    loose = Motion._from_owned(
+        free,
+        np.array(result.rotations),
+        np.array(result.root_positions),
+        result.frame_time,
+        translations=None if result.translations is None else np.array(result.translations),
+    )
+    solved = solve_motion(loose, targets, method="analytic", orientations=orient)
+    return result.replace(rotations=solved.rotations, root_positions=solved.root_positions)
 
 
 # ---------------------------------------------------------------------------- self-check
+
+
+def _report_bones(pairs: dict[int, int], ska: Skeleton, skb: Skeleton) -> list[tuple]:
+    """The articulated bones compared by the report: each mapped joint's primary bone (see
+    :func:`_primary`). The other links of a branching segment (pelvis to hips, chest to
+    shoulders) are fixed in its shape, which differs between skeletons."""
+    side = _Body(ska).side
+    groups: dict[int, list] = {}
+    for b in _bone_pairs(pairs, ska, skb, ska.rest_positions(), skb.rest_positions()):
+        groups.setdefault(b[0], []).append(b)
+    return [_primary(g, side)[0] for g in groups.values()]
 
 
 @dataclass(frozen=True)
@@ -684,7 +927,9 @@ class RetargetReport:
 
     Attributes:
         mean_direction_error: mean angle (degrees) between the world directions of the
-            mapped bones (joint -> next mapped joint) in source and result, over all frames.
+            mapped bones in source and result over all frames: for each mapped joint, the
+            link to its next mapped joint (along the spine or neck where the segment
+            branches; the other links of a pelvis or chest are its shape, not compared).
         max_direction_error: the largest such angle (degrees).
         bones: number of mapped bones compared.
         source_sliding: foot sliding of the source (its units per second).
@@ -728,10 +973,10 @@ def retarget_report(
         raise MotionError(f"result: has {result.num_frames} frames, the source {source.num_frames}")
     ska, skb = source.skeleton, result.skeleton
     if mapping is None:
-        mapping = guess_mapping(ska, skb)
+        mapping = guess_mapping(source, result)
     pairs = _check_mapping(mapping, ska, skb)
     pa, pb = source.joint_positions(), result.joint_positions()
-    bones = _bone_pairs(pairs, ska, skb, ska.rest_positions(), skb.rest_positions())
+    bones = _report_bones(pairs, ska, skb)
     if bones:
         s, s2, t, t2 = (np.array(x) for x in zip(*bones, strict=True))
         da = pa[:, s2] - pa[:, s]

@@ -520,3 +520,27 @@ def test_retargeting_cmu_onto_the_builtin_humanoid(make_viewer, shared_data):
     ang = bone_angles(app.source, pa, app.result, [(m[a], m[b]) for a, b in pa])
     assert ang.mean() < 3.0 and ang.max() < 15.0, (ang.mean(), ang.max())
     run(v, 0.3)
+
+
+def test_bad_requests_give_clear_errors(make_viewer):
+    from animkit.errors import AnimkitError
+
+    v = make_viewer()
+    v.switch_app("Motion transition")
+    tr = v.app
+    with pytest.raises(AnimkitError, match=r"clip: expected 0\.\.2"):
+        tr.queue(5)
+    with pytest.raises(AnimkitError, match="mode: expected one of"):
+        tr.set_mode("blend")
+    v.switch_app("Motion deformation")
+    de = v.app
+    with pytest.raises(AnimkitError, match="key window: expected finite"):
+        de.set_window(float("nan"), 0.2, 0.2)
+    with pytest.raises(AnimkitError, match="show: expected one of"):
+        de.set_show("everything")
+    de.set_window(1.4, 5.0, 5.0)  # a window past the motion's ends is clamped to them
+    assert de.window() == pytest.approx((0.0, 1.4, de.duration))
+    v.switch_app("Retargeting")
+    rt = v.app
+    with pytest.raises(AnimkitError, match="source joint"):
+        rt.set_driver("mixamorig:Head", "no_such_joint")

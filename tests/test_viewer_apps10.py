@@ -544,3 +544,31 @@ def test_bad_requests_give_clear_errors(make_viewer):
     rt = v.app
     with pytest.raises(AnimkitError, match="source joint"):
         rt.set_driver("mixamorig:Head", "no_such_joint")
+
+
+def test_deformation_of_a_loaded_file(make_viewer, shared_data):
+    """A loaded Bandai walk (cm, a static joint_Root, Hand_R): the same course defaults."""
+    from animkit import load
+
+    name = "dataset-2_walk_normal_001.bvh"
+    v = make_viewer(["builtin:walk", shared_data / LOCOMOTION / name])
+    v.switch_app("Motion deformation")
+    app = v.app
+    assert app.source_name == "punch"
+    app.source_dd.value = name  # as the dropdown would
+    v.run_pending()
+    app.set_source(app.source_dd.value)
+    assert app.source_name == "dataset-2_walk_normal_001"
+    assert app.motion.skeleton.names[app.effector] == "Hand_R"
+    assert (app.key_time, app.blend_in, app.blend_out) == (0.80, 0.70, 0.50)
+    assert hand_drop(app) == pytest.approx(0.2, abs=1e-3)
+    dv = app.deformed_player.view
+    v.seek(app.key_time)
+    want = forward_kinematics(app.key_posture).positions * dv.scale + dv.offset
+    np.testing.assert_allclose(dv.positions, want, atol=1e-6)
+    back = load(app.save())
+    np.testing.assert_allclose(
+        back.joint_positions()[24], app.deformed.joint_positions()[24], atol=1e-3
+    )  # cm: 10 um
+    app.set_source("punch (built-in)")
+    assert app.source_name == "punch" and app.key_posture.skeleton is app.motion.skeleton

@@ -16,6 +16,7 @@ white see-through ghost (its bones show through it).
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from typing import ClassVar
 
@@ -42,13 +43,39 @@ GHOST = 0.4  # the original's skin opacity
 EFFECTOR_RGB = (40, 200, 70)
 
 
-def source_motion(viewer) -> tuple[object, Motion, str]:
-    """The motion to deform: the built-in punch on the built-in character (the course's)."""
+PUNCH = "punch (built-in)"
+MAX_FRAMES = 3000  # frames of a loaded motion deformed (edits stay interactive)
+
+
+def source_motion(viewer, choice: str | None = None) -> tuple[object, Motion, str]:
+    """(entry that draws it, the motion to deform, a short name for files): the loaded file
+    labelled ``choice``, else the built-in punch on the built-in character (the course's)."""
     from ...data import load_default
 
+    for e in viewer.entries:
+        if choice is not None and e.name == choice:
+            stem = os.path.splitext(e.name.split(":")[-1])[0]
+            return e, common.head(e.motion, MAX_FRAMES), re.sub(r"[^\w.-]", "_", stem)
     data = load_default()
     name = "punch" if "punch" in data.motions else "wave"
     return viewer.builtin_character(), data.motion(name, 30.0), name
+
+
+def right_hand(names) -> int:
+    """The right hand's joint index (by name: ``right_hand``, ``RightHand``, ``Hand_R``, ...;
+    else a left hand, else the last joint)."""
+    from ...skeleton import side_of
+
+    ends = limb_ends(names)
+    for part in ("right hand", "left hand"):
+        if part in ends:
+            return list(names).index(ends[part])
+    for want in ("r", "l"):  # suffix side markers (Bandai's Hand_R)
+        for i, n in enumerate(names):
+            low = n.lower()
+            if ("hand" in low or "wrist" in low) and "finger" not in low and side_of(n) == want:
+                return i
+    return len(names) - 1
 
 
 class MotionDeformationApp(App):
@@ -59,7 +86,8 @@ class MotionDeformationApp(App):
 
     name = "Motion deformation"
     help = (
-        "A punch deformed by motion warping (`warp`): every frame within the window "
+        "A punch (or a loaded *Motion*) deformed by motion warping (`warp`): every frame "
+        "within the window "
         "[key - blend-in, key + blend-out] is moved towards the **key posture** by a smooth "
         "weight (slerped rotation offsets, root offset). **Space** toggles playing and editing "
         "the key posture: drag the gizmo on the effector (IK; click a joint to choose it). The "
@@ -81,21 +109,34 @@ class MotionDeformationApp(App):
         self._save_dir: str | None = None
         self.message = ""
         self.gizmo = None
+        self.source_choice: str | None = None  # a loaded file's label; None: the punch
+        self._source_key: tuple | None = None
 
     # ------------------------------------------------------------------ setup
 
     def start(self) -> None:
         gui = self.viewer.gui
-        self.base, self.motion, self.source_name = source_motion(self.viewer)
+        self.base, self.motion, self.source_name = source_motion(self.viewer, self.source_choice)
         m = self.motion
         self.duration = float(m.duration)
         self.scale = self.base.display_scale
         sk = m.skeleton
+        key = (id(self.base), self.source_name)
+        if key != self._source_key:  # another motion: the course's defaults, fitted to it
+            self._source_key = key
+            self.key_posture = self.effector = None
+            self._course = True
+            k = KEY_TIME if self.duration >= KEY_TIME + BLEND_OUT else 0.5 * self.duration
+            self.key_time = k
+            self.blend_in = min(BLEND_IN, k)
+            self.blend_out = min(BLEND_OUT, self.duration - k)
         if self.effector is None:
-            ends = limb_ends(sk.names)
-            self.effector = sk.names.index(ends.get("right hand", sk.names[-1]))
+            self.effector = right_hand(sk.names)
         if self.key_posture is None:
             self.key_posture = self.course_key_posture()
+        sources = [PUNCH, *(e.name for e in self.viewer.entries)]
+        here = self.source_choice if self.source_choice in sources else PUNCH
+        self.source_dd = self.own(gui.add_dropdown("Motion", sources, initial_value=here))
         self.show_dd = self.own(gui.add_dropdown("Show (D)", SHOW, initial_value=self.show))
         self.layout_dd = self.own(gui.add_dropdown("Layout", LAYOUTS, initial_value=self.layout))
         self.mode_btn = self.own(gui.add_button("Edit the key posture (Space)"))
@@ -119,6 +160,7 @@ class MotionDeformationApp(App):
         self.save_btn = self.own(gui.add_button("Save BVH"))
         self.info = self.own(gui.add_markdown(""))
         later = self.viewer.later
+        self.source_dd.on_update(lambda _e: later(self.set_source, self.source_dd.value, delay=0.0))
         self.show_dd.on_update(lambda _e: later(self.set_show, self.show_dd.value, delay=0.0))
         self.layout_dd.on_update(lambda _e: later(self.set_layout, self.layout_dd.value, delay=0.0))
         self.mode_btn.on_click(lambda _e: later(self.toggle_editing, delay=0.0))
@@ -163,6 +205,19 @@ class MotionDeformationApp(App):
         if self.editing:
             self._enter_editing()
         self.update()
+
+    def set_source(self, choice: str) -> None:
+        """Deform another motion: a loaded file's label, or :data:`PUNCH`."""
+        want = None if choice == PUNCH else choice
+        if want is not None and want not in [e.name for e in self.viewer.entries]:
+            raise AnimkitError(f"motion: {choice!r} is not a loaded file")
+        if want == self.source_choice:
+            return
+        self.source_choice = want
+        self.editing = False
+        self.stop()
+        self.start()
+        self.seek(0.0)
 
     # ------------------------------------------------------------------ the warp
 

@@ -572,3 +572,16 @@ def test_deformation_of_a_loaded_file(make_viewer, shared_data):
     )  # cm: 10 um
     app.set_source("punch (built-in)")
     assert app.source_name == "punch" and app.key_posture.skeleton is app.motion.skeleton
+
+
+def test_transition_stream_survives_app_switches(make_viewer):
+    v = make_viewer()
+    v.switch_app("Motion transition")
+    app = v.app
+    v.press("2")
+    run(v, 2.0)
+    t, queued = app.time(), list(app.journal)
+    v.switch_app("Motion playback")
+    v.switch_app("Motion transition")  # the viewer seeks the app to the playback app's time
+    assert v.app is app and app.journal == queued
+    assert app.indices()[1] in (0, 1) and app.time() <= t + 1e-9

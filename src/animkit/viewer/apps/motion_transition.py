@@ -192,10 +192,10 @@ class MotionTransitionApp(App):
     # ------------------------------------------------------------------ lifecycle
 
     def start(self) -> None:
-
         gui = self.viewer.gui
         base, motions, names = self.sources()
-        key = (id(base), *(id(m) for m in motions))
+        # the same clips (the built-in ones are made afresh each time): the stream goes on
+        key = (id(base), tuple(names), tuple(m.num_frames for m in motions))
         if key != self._sources_key or self.seq is None:
             self._sources_key = key
             self.base = base

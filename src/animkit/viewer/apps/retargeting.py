@@ -332,12 +332,21 @@ class RetargetingApp(App):
         r = self.report
         if r is None:
             return []
-        # sliding in body heights per second, shown as cm/s of a 1.7 m body (the display's)
+
+        def cm(x: float) -> str:  # body heights per second as cm/s of a 1.7 m body
+            return f"{x * 170:.1f} cm/s" if np.isfinite(x) else "n/a (no feet mapped)"
+
+        if r.bones and np.isfinite(r.mean_direction_error):
+            bones = (
+                f"Bone directions: mean error **{r.mean_direction_error:.1f}°**, max "
+                f"{r.max_direction_error:.1f}° over {r.bones} bones"
+            )
+        else:
+            bones = "Bone directions: no mapped bones to compare"
         return [
-            f"Bone directions: mean error **{r.mean_direction_error:.1f}°**, max "
-            f"{r.max_direction_error:.1f}° over {r.bones} bones",
-            f"Foot sliding: source {r.source_sliding_rel * 170:.1f} cm/s, result "
-            f"**{r.result_sliding_rel * 170:.1f} cm/s** (at 1.7 m tall)",
+            bones,
+            f"Foot sliding: source {cm(r.source_sliding_rel)}, result "
+            f"**{cm(r.result_sliding_rel)}** (at 1.7 m tall)",
         ]
 
     def update(self) -> None:

@@ -201,7 +201,7 @@ def test_gltf_info_and_conversions(shared_data, tmp_path, capsys):
     assert len(char.motions[0].key_times) == 101
     assert run("convert", "builtin:character", tmp_path / "humanoid.glb") == 0
     back = animkit.load(tmp_path / "humanoid.glb")
-    assert len(back.meshes) == 1 and len(back.motions) == 5
+    assert len(back.meshes) == 1 and len(back.motions) == len(animkit.data.MOTION_NAMES)
     assert run("positions", fox, "-o", tmp_path / "f.json", "--motion", "2", "--frames", "0") == 0
     assert run("convert", fox, tmp_path / "x.bvh", "--motion", "Dance") == 2
     assert "--motion" in capsys.readouterr().err

@@ -11,7 +11,19 @@ leading dimensions.
 
 from __future__ import annotations
 
-from . import blending, body, contacts, editing, ik, interpolation, rotations, trajectory
+from . import (
+    blending,
+    body,
+    contacts,
+    deformation,
+    editing,
+    ik,
+    interpolation,
+    retarget,
+    rotations,
+    trajectory,
+    transition,
+)
 from .action import Action
 from .blending import BlendSpace, blend_motions
 from .clip import Clip, PoseArrays
@@ -56,13 +68,16 @@ __all__ = [
     "blending",
     "body",
     "contacts",
+    "deformation",
     "editing",
     "forward_kinematics",
     "ik",
     "interpolation",
     "load",
     "load_motion",
+    "retarget",
     "rotations",
     "save",
     "trajectory",
+    "transition",
 ]

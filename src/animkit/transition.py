@@ -54,7 +54,7 @@ from .body import body_root
 from .clip import PoseArrays
 from .errors import MotionError, ParseError
 from .interpolation import interpolate
-from .kinematics import forward_kinematics_arrays
+from .kinematics import end_site_positions, forward_kinematics_arrays
 from .motion import Motion, Posture
 from .rotations import (
     matrix_to_quat,
@@ -237,9 +237,12 @@ class Clip:
         if not bi < bo:
             raise MotionError(f"Clip blend_in ({bi}) must be before blend_out ({bo})")
         try:
-            kt = np.array(key_times, dtype=np.float64).reshape(-1)
+            kt = np.array(key_times, dtype=np.float64)
         except (TypeError, ValueError):
             raise MotionError("Clip key_times must be a sequence of numbers") from None
+        if kt.ndim > 1:
+            raise MotionError(f"Clip key_times must be 1-D (K,) seconds, got shape {kt.shape}")
+        kt = kt.reshape(-1)
         if not np.all(np.isfinite(kt)):
             raise MotionError("Clip key_times must be finite")
         if kt.size and (np.any(np.diff(kt) < 0) or kt[0] < b - tol or kt[-1] > e + tol):
@@ -504,6 +507,8 @@ def _as_clip(x: Any, what: str) -> Clip:
     if isinstance(x, Clip):
         return x
     if isinstance(x, Motion):
+        if x.num_frames < 2:
+            raise MotionError(f"{what} must have at least two frames, got {x.num_frames}")
         return Clip(x)
     raise MotionError(f"{what} must be a Motion or a transition.Clip, got {type(x).__name__}")
 
@@ -812,19 +817,88 @@ def crossfade(
 # ------------------------------------------------------------------------------------------
 
 
+def _subtree(sk: Skeleton, root: int) -> NDArray[np.int64]:
+    """Joint ``root`` and its descendants, in joint order (parents come before children)."""
+    inside = np.zeros(len(sk), dtype=bool)
+    inside[root] = True
+    for j in range(root + 1, len(sk)):
+        p = int(sk.parents[j])
+        if p >= 0 and inside[p]:
+            inside[j] = True
+    return np.nonzero(inside)[0]
+
+
 def _pose_features(m: Motion, info: _Body, velocity_scale: float) -> NDArray[np.float64]:
-    """``(F, 6 J)`` joint positions in each frame's ground frame (body on the ground plane,
-    facing +Z) and their world velocities turned into that frame (times ``velocity_scale``
-    seconds), divided by the body's height."""
+    """``(F, 6 (J_b + E_b))`` positions of the body's joints (the body joint
+    :func:`animkit.body.body_root` and its descendants, ``J_b``) and of the end sites under
+    them (``E_b``) in each frame's ground frame (body on the ground plane, facing +Z), and
+    their world velocities turned into that frame (times ``velocity_scale`` seconds), divided
+    by the body's height. Joints above the body (Bandai's static ``joint_Root``) are left
+    out: they say where the body is, not its pose."""
+    sk = m.skeleton
     arr = PoseArrays(m.rotations, m.root_positions, m.translations, m.scales)
-    g, h = ground_frames(m.skeleton, arr, info.body, info.fwd)
-    pos = forward_kinematics_arrays(m.skeleton, *arr).positions
+    g, h = ground_frames(sk, arr, info.body, info.fwd)
+    fr = forward_kinematics_arrays(sk, *arr)
+    joints = _subtree(sk, info.body)
+    pos = fr.positions[:, joints]
+    if sk.num_end_sites:
+        es = np.isin(sk.end_site_parents, joints)
+        if es.any():
+            pos = np.concatenate([pos, end_site_positions(sk, fr)[:, es]], axis=1)
     yinv = yaw_quaternions(-h)[:, None]
     local = quat_apply(yinv, pos - g[:, None])
     vel = quat_apply(yinv, np.gradient(pos, m.frame_time, axis=0)) * velocity_scale
-    scale = max(m.skeleton.height(), 1e-12)
+    scale = max(sk.height(), 1e-12)
     f = len(m)
     return np.concatenate([local.reshape(f, -1), vel.reshape(f, -1)], axis=1) / scale
+
+
+_BLOCK_ENTRIES = 4_000_000
+
+
+def _block_rows(block_rows: Any, w: int, nb: int) -> int:
+    if block_rows is None:
+        return max(1, _BLOCK_ENTRIES // max(nb, 1) - w)
+    if isinstance(block_rows, bool) or not isinstance(block_rows, (int, np.integer)):
+        raise MotionError(f"find_transition: block_rows must be an integer, got {block_rows!r}")
+    if block_rows < 1:
+        raise MotionError(f"find_transition: block_rows must be >= 1, got {block_rows}")
+    return int(block_rows)
+
+
+def _window_costs(
+    fa: NDArray[np.float64], fb: NDArray[np.float64], w: int, block: int
+) -> tuple[int, int, float]:
+    """The ``(i, j, cost)`` of the smallest windowed cost (mean over ``k < w`` of
+    ``|fa[i + k] - fb[j + k]|^2``), computed ``block`` window rows at a time: memory
+    ``O((block + w) nb)`` instead of ``O(na nb)``; ties go to the first in row-major order,
+    as one ``argmin`` over the full matrix; the returned cost is recomputed from the
+    feature differences at that pair."""
+    na, nb = len(fa) - w + 1, len(fb) - w + 1
+    sb = np.einsum("ij,ij->i", fb, fb)
+    best = (0, 0, math.inf)
+    for r0 in range(0, na, block):
+        r1 = min(r0 + block, na)
+        sub = fa[r0 : r1 + w - 1]
+        d = sub @ fb.T  # |x - y|^2 = |x|^2 + |y|^2 - 2 x.y, in place
+        d *= -2.0
+        d += np.einsum("ij,ij->i", sub, sub)[:, None]
+        d += sb[None, :]
+        np.maximum(d, 0.0, out=d)
+        m = r1 - r0
+        cost = np.array(d[:m, :nb])
+        for k in range(1, w):
+            cost += d[k : k + m, k : k + nb]
+        cost /= w
+        i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+        c = float(cost[i, j])
+        if c < best[2]:
+            best = (int(i) + r0, int(j), c)
+    # the cost at the chosen pair from the differences themselves: no cancellation, and the
+    # same whatever the block size (the matrix products round differently per block shape)
+    i, j = best[0], best[1]
+    diff = fa[i : i + w] - fb[j : j + w]
+    return i, j, float(np.einsum("ij,ij->", diff, diff) / w)
 
 
 def _frames_of(c: Clip) -> tuple[Motion, int]:
@@ -842,6 +916,7 @@ def find_transition(
     *,
     window: float = 0.2,
     velocity_scale: float = 0.1,
+    block_rows: int | None = None,
 ) -> tuple[int, int, float]:
     """The best transition pair ``(frame_a, frame_b, cost)`` by windowed pose distance.
 
@@ -858,6 +933,9 @@ def find_transition(
         a, b: Motions or :class:`Clip` (their used ranges).
         window: seconds (``W = round(window / a.frame_time) + 1`` frames, at least 1).
         velocity_scale: seconds that weigh velocities against positions.
+        block_rows: window rows of the cost matrix computed at a time (default: about
+            4 million cost entries per block, ~32 MB per array); the result does not depend
+            on it, the memory is ``O((block_rows + W) nb)``, not ``O(na nb)``.
 
     Returns:
         ``frame_a``, ``frame_b`` (frame indices of ``a.motion`` / ``b.motion``: a's frames
@@ -878,6 +956,12 @@ def find_transition(
     if abs(fb_time - ft) > 1e-9 * ft:
         nb = _grid_count(mb.duration, ft)
         mb = mb.sample(np.arange(nb) * ft)
+    span = min(ma.duration, mb.duration)
+    if win > span + 0.5 * ft:
+        raise MotionError(
+            f"find_transition: window of {win:.6g} s is longer than a ({len(ma)} frames, "
+            f"{ma.duration:.6g} s) or b ({len(mb)} frames, {mb.duration:.6g} s)"
+        )
     w = max(round(win / ft) + 1, 1)
     if w > len(ma) or w > len(mb):
         raise MotionError(
@@ -886,19 +970,9 @@ def find_transition(
         )
     fa = _pose_features(ma, _Body(ma), vs)
     fb = _pose_features(mb, _Body(mb), vs)
-    d = fa @ fb.T  # |x - y|^2 = |x|^2 + |y|^2 - 2 x.y, in place
-    d *= -2.0
-    d += np.einsum("ij,ij->i", fa, fa)[:, None]
-    d += np.einsum("ij,ij->i", fb, fb)[None, :]
-    np.maximum(d, 0.0, out=d)
-    na, nb = len(fa) - w + 1, len(fb) - w + 1
-    cost = np.array(d[:na, :nb])
-    for k in range(1, w):
-        cost += d[k : k + na, k : k + nb]
-    cost /= w
-    i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    i, j, cost = _window_costs(fa, fb, w, _block_rows(block_rows, w, len(fb)))
     jb = round(j * ft / fb_time) if abs(fb_time - ft) > 1e-9 * ft else int(j)
-    return int(i) + ia, jb + ib, float(cost[i, j])
+    return i + ia, jb + ib, cost
 
 
 # ------------------------------------------------------------------------------------------
@@ -936,28 +1010,162 @@ def polynomial_decay(x0: ArrayLike, v0: ArrayLike, t: ArrayLike, duration: float
     v0 = np.asarray(v0, dtype=np.float64)
     if T <= 0:
         return np.zeros(np.broadcast_shapes(t.shape, x0.shape))
-    a0 = (-8.0 * v0 * T - 20.0 * x0) / T**2
-    A = -(a0 * T**2 + 6.0 * v0 * T + 12.0 * x0) / (2.0 * T**5)
-    B = (3.0 * a0 * T**2 + 16.0 * v0 * T + 30.0 * x0) / (2.0 * T**4)
-    C = -(3.0 * a0 * T**2 + 12.0 * v0 * T + 20.0 * x0) / (2.0 * T**3)
+    # Bollo's quintic factors as (1 - s)^4 (x0 (1 + 4 s) + v0 t), s = t / T: no powers of T
+    # (no overflow for a long duration) and the zeros at s = 1 exact
     tc = np.minimum(t, T)
-    x = ((((A * tc + B) * tc + C) * tc + 0.5 * a0) * tc + v0) * tc + x0
+    s = tc / T
+    x = (1.0 - s) ** 4 * (x0 * (1.0 + 4.0 * s) + v0 * tc)
     return np.where(t < T, x, 0.0)
 
 
-def spring_settle_time(halflife: float, fraction: float = 0.01) -> float:
-    """Seconds until ``(1 + y t) e^{-y t}`` (the spring's offset with no start velocity)
-    falls to ``fraction`` (``y = 2 ln 2 / halflife``), by Newton's method on ``u = y t``."""
-    y = 2.0 * math.log(2.0) / halflife
-    u = 1.0 - math.log(fraction) + math.log(1.0 - math.log(fraction))  # a start above the root
+def _spring_rows(x0: ArrayLike, v0: ArrayLike, what: str) -> tuple[NDArray, NDArray]:
+    x = np.asarray(x0, dtype=np.float64)
+    v = np.asarray(v0, dtype=np.float64)
+    if x.shape != v.shape:
+        raise MotionError(f"{what}: x0 {x.shape} and v0 {v.shape} must have the same shape")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+        raise MotionError(f"{what}: x0 and v0 must be finite")
+    if x.ndim == 0:
+        x, v = x.reshape(1, 1), v.reshape(1, 1)
+    elif x.ndim == 1:
+        x, v = x[:, None], v[:, None]
+    else:
+        x, v = x.reshape(-1, x.shape[-1]), v.reshape(-1, v.shape[-1])
+    return x, v
+
+
+def _spring_envelope(a_: NDArray, b_: NDArray, u: float) -> NDArray:
+    """Per row, ``max over s >= u`` of ``|A + B s| e^{-s}`` (``(R, D)`` rows ``A``, ``B``;
+    the spring ``x(t) = (x0 + (v0 + y x0) t) e^{-y t}`` is this with ``s = y t``, ``A = x0``,
+    ``B = x0 + v0 / y``). ``|A + B s|^2 e^{-2s} = (a + 2 b s + c s^2) e^{-2s}`` has its
+    critical points at the roots of ``c s^2 + (2 b - c) s + (a - b) = 0`` (at most two), so
+    the maximum is at ``u`` or at a root after it."""
+    a = np.einsum("ij,ij->i", a_, a_)
+    b = np.einsum("ij,ij->i", a_, b_)
+    c = np.einsum("ij,ij->i", b_, b_)
+
+    def g(s: NDArray) -> NDArray:
+        return np.sqrt(np.maximum(a + 2.0 * b * s + c * s * s, 0.0)) * np.exp(-s)
+
+    best = g(np.full_like(a, u))
+    qa, qb, qc = c, 2.0 * b - c, a - b
+    disc = qb * qb - 4.0 * qa * qc
+    ok = (qa > 0) & (disc >= 0)
+    sq = np.sqrt(np.where(ok, disc, 0.0))
+    den = np.where(ok, 2.0 * qa, 1.0)
+    for r in ((-qb - sq) / den, (-qb + sq) / den):
+        use = ok & (r > u)
+        best = np.where(use, np.maximum(best, g(np.where(use, r, u))), best)
+    return best
+
+
+class _Settle:
+    """The offset envelope of a set of spring offsets, in groups of rows (each group its
+    own units: rotation vectors, positions). ``remaining(t)``: the largest, over groups, of
+    ``max over rows and t' >= t of |x(t')|`` divided by that group's peak ``max over rows
+    and t' >= 0``; non-increasing from 1 at ``t = 0`` to 0."""
+
+    __slots__ = ("groups", "y")
+
+    def __init__(self, groups: list[tuple[NDArray, NDArray]], halflife: float) -> None:
+        self.y = 2.0 * math.log(2.0) / halflife
+        self.groups = []
+        for x, v in groups:
+            if x.size == 0:
+                continue
+            a_, b_ = x, x + v / self.y
+            peak = float(_spring_envelope(a_, b_, 0.0).max())
+            if peak > 0:
+                self.groups.append((a_, b_, peak))
+
+    def remaining(self, t: float) -> float:
+        u = max(t, 0.0) * self.y
+        return max(
+            (float(_spring_envelope(a_, b_, u).max()) / pk for a_, b_, pk in self.groups),
+            default=0.0,
+        )
+
+    def settle_time(self, fraction: float) -> float:
+        if not self.groups:
+            return 0.0
+        lo, hi = 0.0, 1.0 / self.y
+        while self.remaining(hi) > fraction:  # the envelope falls at least like u^1 e^-u
+            lo, hi = hi, 2.0 * hi
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if self.remaining(mid) > fraction:
+                lo = mid
+            else:
+                hi = mid
+            if hi - lo <= 1e-13 * hi:
+                break
+        return hi
+
+
+def spring_settle_time(
+    halflife: float,
+    fraction: float = 0.01,
+    *,
+    x0: ArrayLike | None = None,
+    v0: ArrayLike | None = None,
+) -> float:
+    """Seconds after which the critically damped spring's offset (:func:`spring_decay`,
+    ``y = 2 ln 2 / halflife``) stays below ``fraction`` of its reference, for good.
+
+    * Without ``x0``/``v0``: the offset with no start velocity, ``(1 + y t) e^{-y t}`` of
+      its start (Newton's method on ``u = y t``; 4.79 halflives for 1%).
+    * With ``x0`` and ``v0`` (the same shape: ``(J, D)`` one ``D``-vector per joint, e.g.
+      rotation vectors ``(J, 3)``; ``(J,)`` scalars): the velocity counts, and an offset that
+      overshoots (a joint starting near 0 with a large rate) is covered. The reference is
+      the largest offset magnitude any joint reaches, ``R = max_j max_{t >= 0} |x_j(t)|``
+      (the peak, not the start); the time returned is the smallest ``T`` with
+      ``|x_j(t)| <= fraction * R`` for every joint ``j`` and every ``t >= T``. Exact (the
+      peaks of ``|A + B t| e^{-y t}`` are roots of a quadratic), then bisection to 1e-13
+      relative. 0 when every offset is 0.
+
+    Raises:
+        MotionError: ``halflife`` not > 0, ``fraction`` not in (0, 1), ``x0``/``v0`` of
+            different shapes or not finite.
+    """
+    hl = _finite(halflife, "spring_settle_time: halflife")
+    if hl <= 0:
+        raise MotionError(f"spring_settle_time: halflife must be > 0, got {hl}")
+    fr = float(fraction)
+    if not 0.0 < fr < 1.0:
+        raise MotionError(f"spring_settle_time: fraction must be in (0, 1), got {fraction!r}")
+    if x0 is not None or v0 is not None:
+        if x0 is None or v0 is None:
+            raise MotionError("spring_settle_time: give both x0 and v0 (or neither)")
+        x, v = _spring_rows(x0, v0, "spring_settle_time")
+        return _Settle([(x, v)], hl).settle_time(fr)
+    y = 2.0 * math.log(2.0) / hl
+    u = 1.0 - math.log(fr) + math.log(1.0 - math.log(fr))  # a start above the root
     for _ in range(50):
-        f = math.log1p(u) - u - math.log(fraction)
+        f = math.log1p(u) - u - math.log(fr)
         u_new = u - f / (1.0 / (1.0 + u) - 1.0)
         if abs(u_new - u) < 1e-13:
             u = u_new
             break
         u = u_new
     return u / y
+
+
+_SETTLE_FRACTION = 0.01
+
+
+def _inertial_envelope(offsets: tuple, halflife: float) -> _Settle:
+    """The settle envelope of inertialization offsets ``(x_rot, v_rot, x_root, v_root, x_tr,
+    v_tr)``: rotation vectors per joint (radians) one group, the root position and the
+    translations (the motion's units) the other."""
+    x_rot, v_rot, x_root, v_root, x_tr, v_tr = offsets[:6]
+    xp, vp = np.asarray(x_root).reshape(1, 3), np.asarray(v_root).reshape(1, 3)
+    if x_tr is not None:
+        xp = np.concatenate([xp, np.asarray(x_tr).reshape(-1, 3)])
+        vp = np.concatenate([vp, np.asarray(v_tr).reshape(-1, 3)])
+    return _Settle(
+        [(np.asarray(x_rot).reshape(-1, 3), np.asarray(v_rot).reshape(-1, 3)), (xp, vp)],
+        halflife,
+    )
 
 
 def _local_offsets(pa: PoseArrays, pb: PoseArrays, ft: float, tr: bool):
@@ -999,9 +1207,10 @@ def inertialize(
     rotation vector of ``qa qb^-1``, root position, animated translations) with its rate
     from one-frame finite differences, and added to b, decaying:
 
-    * ``"spring"``: :func:`spring_decay` (critically damped, ``halflife`` seconds; below 1%
-      of the start offset after :func:`spring_settle_time`, about 4.79 halflives when the
-      rate is 0);
+    * ``"spring"``: :func:`spring_decay` (critically damped, ``halflife`` seconds): every
+      joint's rotation offset stays below 1% of the largest one any joint reaches (its peak,
+      start velocity included) after :func:`spring_settle_time` with that switch's ``x0``
+      and ``v0`` (4.79 halflives when every rate is 0; later when a joint overshoots);
     * ``"polynomial"``: :func:`polynomial_decay` (Bollo's quintic), zero at ``duration``
       (default 0.3 s);
     * ``"dead_blending"``: a extrapolated from ``at`` with its last velocities (angular and
@@ -1012,8 +1221,9 @@ def inertialize(
     switch is on a's frame grid (``at`` rounded to the nearest frame after a's begin).
 
     Raises:
-        MotionError: different skeletons, ``at`` outside a's range or NaN, ``halflife`` or
-            ``duration`` not positive, an unknown method or alignment.
+        MotionError: different skeletons, a or b with fewer than two frames, ``at`` outside
+            a's range or NaN, ``halflife`` or ``duration`` not positive, ``duration`` longer
+            than b (``"polynomial"``, ``"dead_blending"``), an unknown method or alignment.
     """
     ca, cb = _pair(a, b, "inertialize")
     _check_align(align, ca.skeleton)
@@ -1027,6 +1237,11 @@ def inertialize(
     dur = _DEFAULT_FADE if duration is None else _finite(duration, "inertialize: duration")
     if dur <= 0:
         raise MotionError(f"inertialize: duration must be > 0, got {dur}")
+    if method != "spring" and dur > cb.duration + 1e-9:
+        raise MotionError(
+            f"inertialize: duration {dur:.6g} s is longer than b ({cb.duration:.6g} s): the "
+            f"{method} decay must end within b"
+        )
     if at is None:
         t_at = ca.blend_out if isinstance(a, Clip) else ca.end
     else:
@@ -1102,6 +1317,7 @@ def inertialize(
 # ------------------------------------------------------------------------------------------
 
 _MODES = ("transition", "connection", "inertialization")
+_MAX_STEP = 1e7  # seconds (about 116 days): the longest single Sequencer.step
 
 
 class _Playing:
@@ -1131,19 +1347,26 @@ class Sequencer:
     Visible state (for callers and the viewer):
 
     * ``state``: ``"previous"`` while the first clip plays alone, ``"transition"`` while two
-      clips are blended (or an inertialization offset decays, until below 1%), ``"next"``
-      while the clip that came in plays alone (until its own switch);
+      clips are blended (or an inertialization offset decays: until every joint's offset
+      stays below 1% of the largest peak offset, as :func:`spring_settle_time` with the
+      switch's offsets and rates; rotations and positions each against their own peak),
+      ``"next"`` while the clip that came in plays alone (until its own switch);
     * ``previous`` (the clip left at the last switch, or None), ``current`` (the clip whose
       time runs: the incoming one during a transition), ``pending`` (the queued clip that comes
       next, or None: then ``current`` repeats), ``weight`` (the incoming clip's weight: 0 in
-      ``"previous"``, ramping in ``"transition"``, 1 in ``"next"``), ``clip_time`` (seconds
-      since ``current``'s begin), ``time`` (stream seconds);
+      ``"previous"``, ramping in ``"transition"``, 1 in ``"next"``; for inertialization
+      ``1 - r(t)``, ``r(t)`` the largest offset still to come over the peak, so it rises
+      monotonically from 0 and is 0.99 where the state leaves ``"transition"``),
+      ``clip_time`` (seconds since ``current``'s begin), ``time`` (stream seconds);
     * :meth:`timeline`: ``(clip index, start, end, blend_in, blend_out)`` in stream time for
       the previous, current and upcoming clips.
 
     Clips may be :class:`Clip` or Motions (a Motion becomes ``Clip(motion)``); all on one
     skeleton.
     """
+
+    MAX_STEP: float = _MAX_STEP
+    """The longest ``dt`` one :meth:`step` accepts (1e7 seconds, about 116 days)."""
 
     def __init__(
         self,
@@ -1154,7 +1377,7 @@ class Sequencer:
         halflife: float = 0.1,
         start: int = 0,
     ) -> None:
-        cl = [_as_clip(c, f"clips[{i}]") for i, c in enumerate(clips)]
+        cl = [_as_clip(c, f"Sequencer clips[{i}]") for i, c in enumerate(clips)]
         if not cl:
             raise MotionError("Sequencer needs at least one clip")
         for i, c in enumerate(cl[1:], 1):
@@ -1169,7 +1392,7 @@ class Sequencer:
         self._mode = mode
         self._align = align
         self._halflife = hl
-        self._settle = spring_settle_time(hl)
+        self._envelope: _Settle | None = None  # the inertialization offset's envelope
         self._sk = cl[0].skeleton
         self._info = [_Body(c.motion, cl[0].skeleton) for c in cl]  # per instance, no global cache
         self._queue: list[int] = []
@@ -1264,9 +1487,10 @@ class Sequencer:
         if self._state == "next":
             return 1.0
         e = self._time - self._switch
-        if self._mode == "inertialization" or self._inert is not None:
-            y = 2.0 * math.log(2.0) / self._halflife
-            return float(1.0 - (1.0 + y * e) * math.exp(-y * e))
+        if self._envelope is not None:
+            return float(min(max(1.0 - self._envelope.remaining(e), 0.0), 1.0))
+        if self._inert is not None:  # no offset at all
+            return 1.0
         return float(smoothstep(e / self._span)) if self._span > 0 else 1.0
 
     def _lead(self, c: Clip) -> float:
@@ -1315,6 +1539,7 @@ class Sequencer:
         self._cur = _Playing(i, nxt, q, d, cur.start + lead)
         self._switch = self._cur.start
         self._inert = None
+        self._envelope = None
         if self._mode == "connection":
             self._state = "next"
             self._span = 0.0
@@ -1329,21 +1554,73 @@ class Sequencer:
             pa = _full_arrays(self._sk, pa, 2, tr, False)
             pb = _full_arrays(self._sk, pb, 2, tr, False)
             self._inert = _local_offsets(pa, pb, ft, tr)[:6]
+            self._envelope = _inertial_envelope(self._inert, self._halflife)
             self._state = "transition"
-            self._span = self._settle
+            self._span = self._envelope.settle_time(_SETTLE_FRACTION)
+
+    def _skip_repeats(self) -> None:
+        """With nothing queued, jump over whole repeats of the current clip that are due,
+        leaving the last two switches to :meth:`_do_switch` (so ``previous``, the state and
+        an inertialization offset are set as usual). Each repeat places the clip by the same
+        rigid transform ``D`` relative to the previous placement (the alignments are
+        equivariant: ``P_{n+1} = P_n o D``), so ``K`` repeats are ``P o D^K``, by squaring
+        (``O(log K)`` quaternion products)."""
+        cur = self._cur
+        lead = self._lead(cur.clip)
+        if self._queue or lead <= 0:
+            return
+        k = math.floor((self._time - cur.start) / lead) - 2
+        if k < 1:
+            return
+        info = self._info[cur.index]
+        ident = np.array([1.0, 0.0, 0.0, 0.0])
+        c = cur.clip
+        at = c.sample_arrays([c.begin + lead])
+        src = c.sample_arrays([c.begin])
+        rq, rt = _alignment(info, at, src, self._align, info.fwd)
+        # (q, d) o (r, t) = (q r, q t + d); D^k by binary powers
+        pq, pd = np.array(cur.q, dtype=np.float64), np.array(cur.d, dtype=np.float64)
+        bq, bt = np.asarray(rq, dtype=np.float64), np.asarray(rt, dtype=np.float64)
+        acc_q, acc_t = ident, np.zeros(3)
+        n = k
+        while n:
+            if n & 1:
+                acc_q, acc_t = quat_mul(acc_q, bq), quat_apply(acc_q, bt) + acc_t
+            bq, bt = quat_mul(bq, bq), quat_apply(bq, bt) + bt
+            n >>= 1
+        acc_q = acc_q / np.linalg.norm(acc_q)
+        q = quat_mul(pq, acc_q)
+        self._cur = _Playing(
+            cur.index, c, q / np.linalg.norm(q), quat_apply(pq, acc_t) + pd, cur.start + k * lead
+        )
 
     def step(self, dt: float) -> Posture:
-        """Advance the stream by ``dt`` seconds (>= 0, finite) and return the posture."""
+        """Advance the stream by ``dt`` seconds and return the posture.
+
+        ``dt`` must be finite, ``>= 0`` and at most :attr:`MAX_STEP` (1e7 s, about 116 days); a
+        long ``dt`` skips whole repeats of the current clip at once (the cost does not grow
+        with ``dt``), the queued clips each still play their part.
+
+        Raises:
+            MotionError: ``dt`` NaN, infinite, negative or above :attr:`MAX_STEP`.
+        """
         dt = _finite(dt, "Sequencer.step: dt")
         if dt < 0:
             raise MotionError(f"Sequencer.step: dt must be >= 0, got {dt}")
+        if dt > self.MAX_STEP:
+            raise MotionError(
+                f"Sequencer.step: dt = {dt:.6g} s is above the maximum step of "
+                f"{self.MAX_STEP:.0f} s (Sequencer.MAX_STEP)"
+            )
         self._time += dt
-        # switches due by now (several for a long dt)
-        for _ in range(10000):
+        # switches due by now (several for a long dt): the queued clips one by one, then the
+        # repeats of the last one skipped in O(log) (at most three switches after that)
+        while True:
             if self._state == "transition" and self._time - self._switch >= self._span:
                 self._state = "next"  # an inertialization offset keeps decaying
             lead = self._lead(self._cur.clip)
             if self._time - self._cur.start >= lead and lead > 0:
+                self._skip_repeats()
                 self._do_switch()
                 continue
             break

@@ -42,25 +42,20 @@ def _hex(rgb) -> str:
 
 
 def slow_walk(walk: Motion, factor: float = 1.35) -> Motion:
-    """The walk retimed ``factor`` times slower (:func:`animkit.deformation.time_warp` when it
-    is there; else resampled through the motion's own sampling), named ``slow walk``."""
+    """The walk retimed ``factor`` times slower (:func:`animkit.deformation.time_warp`),
+    named ``slow walk``."""
+    from ...deformation import time_warp
+
     n = max(round(walk.duration * factor / walk.frame_time) + 1, 2)
     src = walk.start_time + np.linspace(0.0, float(walk.duration), n)
-    try:
-        from ...deformation import time_warp
-
-        m = time_warp(walk, src)
-        arr = (m.rotations, m.root_positions, m.translations, m.scales)
-    except ImportError:  # before the deformation module: the same retiming by hand
-        a = walk.sample_arrays(src)
-        arr = (a.rotations, a.root_positions, a.translations, a.scales)
+    m = time_warp(walk, src)
     return Motion(
         walk.skeleton,
-        arr[0],
-        arr[1],
+        m.rotations,
+        m.root_positions,
         walk.frame_time,
-        translations=arr[2],
-        scales=arr[3],
+        translations=m.translations,
+        scales=m.scales,
         name="slow walk",
     )
 

@@ -308,7 +308,7 @@ def test_shared_skeletons_in_metres(shared_data, rel, scale, effectors, method):
     for _ in range(3):
         # a reachable goal: the chain joints turned by up to 0.5 rad from the start posture
         q = np.array(start.rotations)
-        for name in chains:
+        for name in sorted(chains):  # a set of str: its order changes with PYTHONHASHSEED
             k = sk.index(name)
             turn = Rotation.from_rotvec(rng.normal(size=3) * 0.25)
             q[k] = _rot_q(turn * _rot(q[k]))

@@ -347,7 +347,8 @@ def test_clicking_a_joint_picks_it(browser, viewer):
     pick_app(page, viewer, "Forward kinematics")
     viewer.later(viewer.set_playing, False, delay=0.0)
     assert wait_for(lambda: not viewer.playing)
-    time.sleep(2.0)  # the camera settles (no follow while paused: nothing moves)
+    time.sleep(1.0)
+    settle(viewer, timeout=20.0)  # the camera eases to the app's view (slow when loaded)
     client = max(viewer.server.get_clients().values(), key=lambda c: c.client_id)
     cam = client.camera
     view = viewer.app.players[0].view

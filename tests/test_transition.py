@@ -911,3 +911,20 @@ def test_bad_input_named_review(walk, run):
     t = np.array([0.0, 0.5, 1.0])
     x = T.polynomial_decay(0.7, -1.3, t, 1e300)
     np.testing.assert_allclose(x, 0.7 - 1.3 * t, rtol=1e-12)
+
+
+def test_from_gait_on_the_built_in_data_gives_clear_errors():
+    # regression (fresh-clone trial): a KeyframeMotion raised a bare TypeError from deep inside,
+    # and a motion without foot contacts told the user to pass key_times= / align=, which
+    # from_gait does not take
+    from animkit import data
+
+    walk = data.load_default().motions["walk"]
+    with pytest.raises(MotionError, match=r"to_motion\(fps\)"):
+        T.Clip.from_gait(walk)
+    still = data.builtin_motion("idle")
+    with pytest.raises(MotionError, match=r"Clip\(motion, begin="):
+        T.Clip.from_gait(still)
+    w = walk.to_motion(30)
+    c = T.Clip.from_gait(T.connect(w, w))  # what the error for two cycles advises works
+    assert c.begin < c.blend_in < c.blend_out < c.end

@@ -52,6 +52,7 @@ __all__ = [
     "dtw_key_times",
     "dtw_path",
     "gait_key_times",
+    "heel_strikes",
     "measure_parameters",
 ]
 
@@ -124,9 +125,10 @@ def _check_key_times(key_times: Sequence[ArrayLike], motions: list[Motion]) -> l
 # ------------------------------------------------------------------------------------------
 
 
-def _heel_strikes(m: Motion) -> list[tuple[float, str]]:
-    """(time, side) of the heel-down events of the feet (the foot/ankle joint of each side,
-    else any foot joint)."""
+def heel_strikes(m: Motion) -> list[tuple[float, str]]:
+    """``(time, side)`` of the heel-down events of the feet, in time order: time in seconds,
+    side ``"l"`` or ``"r"`` (the foot/ankle joint of each side, else any foot joint: then the
+    joint index as a string)."""
     feet = find_feet(m.skeleton, m)
     names = m.skeleton.names
     heels = [j for j in feet if "toe" not in names[j].lower() and side_of(names[j]) in ("l", "r")]
@@ -153,7 +155,7 @@ def gait_key_times(motions: Sequence[Motion]) -> list[NDArray[np.float64]]:
     ms = _motions(motions)
     strikes = []
     for i, m in enumerate(ms):
-        s = _heel_strikes(m)
+        s = heel_strikes(m)
         alt = []
         for t, side in s:
             if not alt or alt[-1][1] != side:

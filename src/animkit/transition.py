@@ -380,13 +380,25 @@ class Clip:
             MotionError: fewer than five alternating heel strikes (two gait cycles) from the
                 first strike of ``side``.
         """
-        from .blending import _heel_strikes, gait_key_times
+        from .blending import gait_key_times, heel_strikes
 
         if side not in ("right", "left", None):
             raise MotionError(f"Clip.from_gait: side must be 'right', 'left' or None, got {side!r}")
-        k = gait_key_times([motion])[0]
+        if not isinstance(motion, Motion):
+            raise MotionError(
+                f"Clip.from_gait: expected a sampled Motion, got {type(motion).__name__}; "
+                "sample a keyframe motion first with .to_motion(fps)"
+            )
+        try:
+            k = gait_key_times([motion])[0]
+        except MotionError:
+            raise MotionError(
+                f"Clip.from_gait: no gait found in {motion.name or 'the motion'} (fewer than "
+                "two foot contacts); give the clip's times to Clip(motion, begin=, blend_in=, "
+                "blend_out=, end=)"
+            ) from None
         if side is not None and k.size:
-            sides = {round(t / motion.frame_time): sd for t, sd in _heel_strikes(motion)}
+            sides = {round(t / motion.frame_time): sd for t, sd in heel_strikes(motion)}
             if sides.get(round(k[0] / motion.frame_time)) != side[0]:
                 k = k[1:]
         if k.size < 5:

@@ -1,6 +1,10 @@
-"""Read-only validated arrays: the one helper every immutable object stores its data with."""
+"""Read-only validated arrays (the one helper every immutable object stores its data with)
+and validated scalars."""
 
 from __future__ import annotations
+
+import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
@@ -36,3 +40,19 @@ def frozen(
         raise error(f"{what} has a non-finite value at index {tuple(int(i) for i in bad)}")
     arr.setflags(write=False)
     return arr
+
+
+def finite_number(x: Any, what: str, error: type[AnimkitError] | None = None) -> float:
+    """``x`` as a finite float; else ``error`` (default :class:`~animkit.errors.MotionError`)
+    with a message naming ``what``."""
+    if error is None:
+        from .errors import MotionError
+
+        error = MotionError
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise error(f"{what} must be a number, got {x!r}") from None
+    if not math.isfinite(v):
+        raise error(f"{what} must be finite, got {x!r}")
+    return v

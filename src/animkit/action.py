@@ -27,6 +27,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from ._arrays import finite_number as _finite
 from .body import body_root
 from .clip import Clip, posture_from_arrays
 from .errors import MotionError
@@ -175,13 +176,3 @@ class Action:
             f"<Action of {getattr(self._clip, 'name', '') or type(self._clip).__name__!r} at "
             f"t={self.time:.4g} s, cycle {self.cycle}, speed {self.speed:g}>"
         )
-
-
-def _finite(x: float, what: str) -> float:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise MotionError(f"{what} must be a number, got {x!r}") from None
-    if not math.isfinite(v):
-        raise MotionError(f"{what} must be finite, got {x!r}")
-    return v

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._arrays import finite_number as _number
 from .errors import MotionError
 from .motion import Motion, Posture
 from .rotations import (
@@ -87,16 +88,6 @@ def _check_motion(motion: Any, what: str = "motion") -> Motion:
     if motion.num_frames == 0:
         raise MotionError(f"{what}: the motion has no frames")
     return motion
-
-
-def _number(x: Any, what: str) -> float:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise MotionError(f"{what} must be a number of seconds, got {x!r}") from None
-    if not np.isfinite(v):
-        raise MotionError(f"{what} must be finite, got {v}")
-    return v
 
 
 def _per_key(value: Any, n: int, what: str) -> list[float]:

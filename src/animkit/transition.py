@@ -50,6 +50,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._arrays import finite_number as _finite
 from .body import body_root
 from .clip import PoseArrays
 from .errors import MotionError, ParseError
@@ -93,16 +94,6 @@ Method = Literal["spring", "polynomial", "dead_blending"]
 # ------------------------------------------------------------------------------------------
 # small helpers
 # ------------------------------------------------------------------------------------------
-
-
-def _finite(x: Any, what: str) -> float:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise MotionError(f"{what} must be a number of seconds, got {x!r}") from None
-    if not math.isfinite(v):
-        raise MotionError(f"{what} must be finite, got {x!r}")
-    return v
 
 
 def smoothstep(s: ArrayLike) -> NDArray[np.float64]:

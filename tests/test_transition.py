@@ -237,7 +237,7 @@ def test_connect_bandai_moves_body_not_ground_joint(bandai):
     np.testing.assert_array_equal(m.rotations[na - 1 :, keep], sb.rotations[:, keep])
 
 
-@pytest.mark.parametrize("align", ["facing", "root", "segment:Foot_R"])
+@pytest.mark.parametrize("align", ["facing", "root", "segment:Foot_R", "foot"])
 def test_connect_junction_bound(bandai, align):
     """No position jump at the junction beyond 2x the inputs' own largest frame step."""
     c = _walk_clip(bandai[0])
@@ -928,3 +928,17 @@ def test_from_gait_on_the_built_in_data_gives_clear_errors():
     w = walk.to_motion(30)
     c = T.Clip.from_gait(T.connect(w, w))  # what the error for two cycles advises works
     assert c.begin < c.blend_in < c.blend_out < c.end
+
+
+def test_connect_foot_aligns_on_the_planted_foot(bandai):
+    # the course's "aligned on the planted foot", picked per junction: the foot lowest over
+    # a's last and b's first frame (found here from FK heights in the test)
+    c = _walk_clip(bandai[0])
+    seg = c.segment()
+    sk = seg.skeleton
+    p = seg.joint_positions()
+    h = {n: p[-1, sk.index(n), 1] + p[0, sk.index(n), 1] for n in ("Foot_L", "Foot_R")}
+    want = min(h, key=h.get)
+    m = T.connect(c, c, align="foot")
+    ref = T.connect(c, c, align=f"segment:{want}")
+    np.testing.assert_array_equal(m.joint_positions(), ref.joint_positions())

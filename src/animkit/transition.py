@@ -30,6 +30,10 @@ Alignment (``align``):
 * ``"segment:<name>"``: the named joint's ground position in b's first frame is put where it
   is in a's last frame, turned about +Y by that segment's change of heading, so a planted foot
   does not slide at the junction.
+* ``"foot"``: ``"segment:"`` with the planted foot: of the two feet (the foot/ankle joint of
+  each side, :func:`animkit.contacts.find_feet`), the one lowest over a's last frame and b's
+  first frame together (the course's "aligned on the planted foot", chosen per junction, so a
+  sequence of clips starting on different feet works); ``"facing"`` when there are no feet.
 * ``"none"``: b as it is.
 
 Two motions go together when their skeletons have the same joint names and parents (else
@@ -87,7 +91,7 @@ _EPS_T = 1e-9
 _DEFAULT_FADE = 0.3  # seconds: crossfade / polynomial / dead-blending duration for Motions
 _FORMAT = "animkit.clip"
 
-Align = str  # "root" | "facing" | "segment:<name>" | "none"
+Align = str  # "root" | "facing" | "foot" | "segment:<name>" | "none"
 Method = Literal["spring", "polynomial", "dead_blending"]
 
 
@@ -645,6 +649,11 @@ def _alignment(
         qb, pb, _, _, _ = _world_body(sk, source, body)
         q = quat_mul(qa[0], quat_conjugate(qb[0]))
         return q, pa[0] - quat_apply(q, pb[0])
+    if align == "foot":
+        k = _planted_foot(sk, target, source)
+        if k is None:  # no feet found: the ground frame
+            return _alignment(info, target, source, "facing", target_fwd, what)
+        return _alignment(info, target, source, f"segment:{sk.names[k]}", target_fwd, what)
     if align.startswith("segment:"):
         name = align[len("segment:") :]
         try:
@@ -666,20 +675,41 @@ def _alignment(
         d = fa.positions[0, k] - quat_apply(q, fb.positions[0, k])
         d[_UP] = 0.0
         return q, d
-    raise MotionError(f"{what} must be 'root', 'facing', 'segment:<name>' or 'none', got {align!r}")
+    raise MotionError(
+        f"{what} must be 'root', 'facing', 'foot', 'segment:<name>' or 'none', got {align!r}"
+    )
+
+
+def _planted_foot(sk: Skeleton, target: PoseArrays, source: PoseArrays) -> int | None:
+    """The foot joint (one per side, not a toe) lowest over ``target``'s and ``source``'s
+    frame together: the foot planted at a junction (None when the skeleton has no feet)."""
+    from .contacts import find_feet
+    from .skeleton import side_of
+
+    feet = find_feet(sk)
+    names = sk.names
+    heels = [j for j in feet if "toe" not in names[j].lower() and side_of(names[j]) in ("l", "r")]
+    heels = heels or feet
+    if not heels:
+        return None
+    ya = forward_kinematics_arrays(sk, *target).positions[0, heels, _UP]
+    yb = forward_kinematics_arrays(sk, *source).positions[0, heels, _UP]
+    return heels[int(np.argmin(ya + yb))]
 
 
 def _check_align(align: Any, sk: Skeleton, what: str = "align") -> None:
     if not isinstance(align, str):
         raise MotionError(f"{what} must be a string, got {type(align).__name__}")
-    if align in ("root", "facing", "none"):
+    if align in ("root", "facing", "none", "foot"):
         return
     if align.startswith("segment:"):
         name = align[len("segment:") :]
         if name not in sk.names:
             raise MotionError(f"{what}: no joint/segment {name!r} in skeleton {sk.name!r}")
         return
-    raise MotionError(f"{what} must be 'root', 'facing', 'segment:<name>' or 'none', got {align!r}")
+    raise MotionError(
+        f"{what} must be 'root', 'facing', 'foot', 'segment:<name>' or 'none', got {align!r}"
+    )
 
 
 def _pair(a: Any, b: Any, what: str) -> tuple[Clip, Clip]:
@@ -702,7 +732,8 @@ def connect(a: Motion | Clip, b: Motion | Clip, *, align: Align = "facing") -> M
     frame. The frame rate is a's (b is sampled on a's frame interval).
 
     Args:
-        align: ``"root"``, ``"facing"``, ``"segment:<name>"`` or ``"none"`` (module doc).
+        align: ``"root"``, ``"facing"``, ``"foot"``, ``"segment:<name>"`` or ``"none"`` (module
+            doc).
 
     Raises:
         MotionError: different skeletons (joint names or topology), an unknown alignment or
@@ -1341,8 +1372,9 @@ class Sequencer:
     (``"inertialization"``).
 
     The stream has no seek: :meth:`step` advances it by ``dt`` seconds and returns the
-    posture now. Each next clip is aligned (``align``: ``"facing"`` or ``"segment:<name>"``,
-    e.g. the planted ankle) on the stream's pose where it starts, so a walk carries on.
+    posture now. Each next clip is aligned (``align``: ``"facing"``, ``"foot"`` (the planted
+    foot at each junction) or ``"segment:<name>"``) on the stream's pose where it starts, so a
+    walk carries on.
 
     * transition: a clip's blend-out start is where the next clip's begin lands; the two are
       blended over ``min(a's blend-out, b's blend-in)`` with a smoothstep weight.

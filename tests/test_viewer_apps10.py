@@ -7,6 +7,7 @@ written by the app read back with the loader."""
 
 from __future__ import annotations
 
+import os
 import re
 import socket
 
@@ -200,7 +201,7 @@ def test_transition_click_and_up_queue_the_next_in_cycle(make_viewer):
     v.press("arrowup")
     v.press("arrowup")
     assert app.seq.queued == [1, 2, 0]
-    assert "Queued: run → slow walk → walk" in app.info.content
+    assert "Queue: **run (blue)** → **slow walk (red)** → **walk (orange)**" in app.info.content
 
 
 def test_transition_timeline_rows_and_window(make_viewer):
@@ -402,12 +403,13 @@ def test_deformation_d_cycles_what_is_shown(make_viewer):
 def test_deformation_save_writes_a_bvh_that_loads(make_viewer, tmp_path):
     from animkit import load
 
-    v = make_viewer(folder=tmp_path)  # the viewer's folder: saved there
+    v = make_viewer()
+    v.output_dir = str(tmp_path)  # an output folder given to the viewer: saved there
     v.switch_app("Motion deformation")
     app = v.app
     path = app.save()
     assert path == str(tmp_path / "punch_deformed.bvh")
-    assert "punch_deformed.bvh" in v.status.content
+    assert path in app.info.content
     back = load(path)
     d = app.deformed
     assert back.num_frames == d.num_frames and back.skeleton.names == d.skeleton.names
@@ -417,7 +419,7 @@ def test_deformation_save_writes_a_bvh_that_loads(make_viewer, tmp_path):
     v2 = make_viewer()
     v2.switch_app("Motion deformation")
     p2 = v2.app.save()
-    assert "animkit-deformed-" in p2 and load(p2).num_frames == d.num_frames
+    assert "animkit-" in p2 and load(p2).num_frames == d.num_frames
 
 
 # ---------------------------------------------------------------------- retargeting
@@ -585,3 +587,165 @@ def test_transition_stream_survives_app_switches(make_viewer):
     v.switch_app("Motion transition")  # the viewer seeks the app to the playback app's time
     assert v.app is app and app.journal == queued
     assert app.indices()[1] in (0, 1) and app.time() <= t + 1e-9
+
+
+# ---------------------------------------------------------------------- the user trial's fixes
+
+
+class FakeClient:
+    """Stands for a browser: records the files offered as downloads."""
+
+    def __init__(self) -> None:
+        self.files: list[tuple[str, bytes]] = []
+
+    def send_file_download(self, filename: str, content: bytes, **_kw) -> None:
+        self.files.append((filename, content))
+
+
+def test_deformation_save_never_writes_into_the_input_folder(make_viewer, shared_data, tmp_path):
+    """``--dir`` is the user's data: the BVH goes into one output folder per viewer run, its
+    full path is shown in the app's own controls and the browser gets it as a download."""
+    import shutil
+    import tempfile
+
+    name = "dataset-1_walk_happy_002.bvh"
+    shutil.copy(shared_data / LOCOMOTION / name, tmp_path / name)  # the input folder
+    v = make_viewer(folder=tmp_path)
+    v.open_file(name)
+    v.switch_app("Motion deformation")
+    app = v.app
+    client = FakeClient()
+    path = app.save(client)
+    assert os.listdir(tmp_path) == [name]  # nothing written beside the user's data
+    folder = os.path.dirname(path)
+    assert os.path.basename(folder).startswith("animkit-")
+    assert os.path.dirname(folder) == tempfile.gettempdir()
+    assert path in app.info.content and "Saved" not in v.status.content
+    with open(path, "rb") as f:
+        assert client.files == [("punch_deformed.bvh", f.read())]
+    app.set_source(name)
+    p2 = app.save()
+    assert os.path.dirname(p2) == folder  # one folder per viewer run
+    assert os.listdir(tmp_path) == [name]
+    shutil.rmtree(folder)
+
+
+def test_deformation_bones_carry_the_colours(make_viewer, shared_data):
+    """A loaded file is a bare skeleton: the deformed bones are orange, the original's white
+    (what the page's colour words say), in the drawn line segments themselves."""
+    from animkit.viewer.framework import BODY_RGB
+
+    name = "dataset-2_walk_normal_001.bvh"
+    v = make_viewer([shared_data / LOCOMOTION / name])
+    v.switch_app("Motion deformation")
+    app = v.app
+    app.set_source(name)
+    dv, ov = app.deformed_player.view, app.original_player.view
+    assert dv.entry.character is None or not dv.meshes  # bare: only the bones show
+    d = np.asarray(dv.bones_h.colors).reshape(-1, 3)
+    o = np.asarray(ov.bones_h.colors).reshape(-1, 3)
+    assert (d == BODY_RGB).all() and (o == (236, 236, 232)).all()
+    assert "orange" in app.help and "white" in app.help
+
+
+def test_deformation_loaded_file_controls_stay_in_the_app_box(make_viewer, shared_data):
+    name = "dataset-2_walk_normal_001.bvh"
+    v = make_viewer([shared_data / LOCOMOTION / name])
+    v.switch_app("Motion deformation")
+    app = v.app
+    box = v.app_folder._impl.uuid
+    app.set_source(name)  # rebuilt from a dropdown callback, outside switch_app
+    for h in (app.source_dd, app.reset_btn, app.save_btn, app.info):
+        assert h._impl.parent_container_id == box
+    labels = [app.mode_btn.label, app.reset_btn.label, app.save_btn.label]
+    assert max(len(s) for s in labels) <= 28, labels  # fits the medium control width
+
+
+def test_deformation_gizmo_hidden_with_the_deformed_figure(make_viewer):
+    v = make_viewer()
+    v.switch_app("Motion deformation")
+    app = v.app
+    v.press("space")
+    assert app.editing and app.gizmo.handle.visible
+    app.set_show("original")
+    assert not app.gizmo.handle.visible
+    app.set_show("both")
+    assert app.gizmo.handle.visible
+    app.set_show("original")
+    v.press("space")
+    v.press("space")  # a gizmo made while the deformed figure is hidden starts hidden
+    assert app.editing and not app.gizmo.handle.visible
+
+
+def test_app_messages_stay_in_the_app_and_go_when_it_stops(make_viewer, tmp_path):
+    v = make_viewer()
+    v.output_dir = str(tmp_path)
+    v.switch_app("Motion deformation")
+    assert "builtin:walk" not in v.status.content  # not the file the app plays (the punch)
+    app = v.app
+    app.save()
+    v.switch_app("Motion playback")
+    assert "Saved" not in v.status.content and "deformed" not in v.status.content
+    v.switch_app("Motion deformation")
+    assert "Saved" not in app.info.content
+
+
+def test_transition_shows_the_real_queue(make_viewer):
+    """The "Queue" line is what plays next, in order (not a history), emptied as it plays,
+    and starts empty for a fresh stream."""
+    v = make_viewer()
+    v.switch_app("Motion transition")
+    app = v.app
+    v.press("2")
+    v.press("3")
+    assert "Queue: **run (blue)** → **slow walk (red)**" in app.info.content
+    for _ in range(600):  # until the run plays (at most 20 s)
+        v.tick(FT, readout=False)
+        if app.seq.current_index == 1:
+            break
+    assert app.seq.current_index == 1
+    assert "Queue: **slow walk (red)**" in app.info.content and "run (blue)** →" not in (
+        app.info.content
+    )
+    for _ in range(900):
+        v.tick(FT, readout=False)
+        if app.seq.current_index == 2:
+            break
+    assert "Queue: empty" in app.info.content
+    v.press("R")  # a fresh stream
+    assert "Queue: empty" in app.info.content and "Playing **walk (orange)**" in app.info.content
+
+
+def test_transition_slider_spans_the_current_clip_and_colours_match(make_viewer):
+    from animkit.viewer.apps.motion_transition import CLIP_RGB, _hex
+
+    v = make_viewer()
+    v.switch_app("Motion transition")
+    app = v.app
+    run(v, 12.0)  # several repeats of the walk
+    v.refresh_readout()
+    s = v.time_slider
+    items = [x for x in app.seq.timeline() if x[1] <= app.time() + 1e-9]
+    cur = max(items, key=lambda x: x[1])
+    assert s.label == "Clip time (s)"
+    assert s.min == pytest.approx(cur[1]) and s.max == pytest.approx(max(cur[2], app.time()))
+    assert s.max - s.min < 5.0 and s.min <= s.value <= s.max  # not the whole stream
+    # the bars are the characters' colours: walk orange, run blue, slow walk red
+    v.press("3")
+    for _ in range(900):
+        v.tick(FT, readout=False)
+        if app.seq.current_index == 2 and app.seq.state != "transition":
+            break
+    rows = {t.name: t for t in app.tracks()}
+    assert rows["next"].colour == _hex(CLIP_RGB[2]) == "#c8483a"
+    assert tuple(app.view.colour) == CLIP_RGB[2] == app.view.bone_colour
+    assert "bar colour = the clip's character colour" in app.info.content
+    assert "dark bands" in app.info.content
+
+
+def test_retargeting_foot_sliding_is_in_labelled_units(make_viewer):
+    v = make_viewer()
+    v.switch_app("Retargeting")
+    text = v.app.info.content if hasattr(v.app, "info") else ""
+    text = text or "\n".join(getattr(h, "content", "") for h in v.app._owned)
+    assert "Foot sliding" in text and "cm/s" in text and "1.7 m tall" in text

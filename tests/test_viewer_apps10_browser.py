@@ -100,13 +100,14 @@ def test_motion_transition(page, viewer):
     assert wait_for(lambda: app.seq.current_index == 1 or app.seq.queued == [1], timeout=15)
     assert wait_for(lambda: app.seq.current_index == 1, timeout=15)
     assert settled(page, lambda p: pixels(p, "blue") > blue0 + 2000), (blue0, pixels(page, "blue"))
-    assert wait_for(lambda: "Playing **run**" in app.info.content)
+    assert wait_for(lambda: "Playing **run (blue)**" in app.info.content)
     # keys: 3 queues the slow walk, Up the next in cycle after it, D the mode
     focus_scene(page)
     page.keyboard.press("3")
     assert wait_for(lambda: 2 in app.seq.queued or app.seq.current_index == 2), app.seq
     page.keyboard.press("ArrowUp")
-    assert wait_for(lambda: "walk" in app.log[-1:] or len(app.log) >= 3), app.log
+    asked = lambda: [int(j[2]) for j in app.journal if j[1] == "queue"]  # noqa: E731
+    assert wait_for(lambda: asked()[-1:] == [0]), app.journal  # Up after the slow walk: walk
     page.keyboard.press("d")
     assert wait_for(lambda: app.mode == "connection")
     assert wait_for(lambda: "Connection (no blend)" in page.inner_text("body"))

@@ -56,7 +56,9 @@ never interleave with a frame update. An exception in an app is printed, kept in
 
 from __future__ import annotations
 
+import os
 import sys
+import tempfile
 import threading
 import time
 import traceback
@@ -124,6 +126,7 @@ class Track:
         offset: where the row's time 0 lies on the strip's time axis, seconds (default 0:
             every row starts at the left; a stream of clips places each clip at its start).
         colour: the row's bar colour (CSS), or None for the default.
+        span_colour: the bands' colour (CSS), or None for the default (amber).
     """
 
     name: str
@@ -133,6 +136,7 @@ class Track:
     spans: Sequence[tuple[float, float]] = ()
     offset: float = 0.0
     colour: str | None = None
+    span_colour: str | None = None
 
 
 def timeline_svg(
@@ -191,7 +195,8 @@ def timeline_svg(
             xa, xb = x_of(o + a), x_of(o + b)
             out.append(
                 f"<rect class='span' x='{xa:.1f}' y='{y}' width='{max(xb - xa, 1):.1f}' "
-                f"height='{row - 4}' fill='#f2b134' opacity='0.6'/>"
+                f"height='{row - 4}' fill='{escape(tr.span_colour or '#f2b134')}' "
+                "opacity='0.6'/>"
             )
         for k in tr.keys:
             if window is not None and not t0 <= o + k <= t1:
@@ -374,8 +379,10 @@ class CharacterView:
         mesh: bool = True,
         opacity: float | None = None,
         recentre: bool = True,
+        bone_colour: tuple[int, int, int] | None = None,
     ) -> None:
         self.viewer = viewer
+        self.bone_colour = None if bone_colour is None else tuple(int(c) for c in bone_colour)
         self.root = root
         self.entry = entry
         self.colour = colour
@@ -417,6 +424,13 @@ class CharacterView:
         for h, _ in self.meshes:
             h.set_colour(self.colour)
 
+    def set_bone_colour(self, rgb: Sequence[int] | None) -> None:
+        """Draw the bone lines in one colour (uint8 sRGB; None: the default blue), e.g. the
+        character's own colour where a loaded file has no mesh to carry it."""
+        self.bone_colour = None if rgb is None else tuple(int(c) for c in rgb)
+        if self.bones_h is not None:
+            self.bones_h.colors = np.asarray(self.bone_colour or BONE_RGB, dtype=np.uint8)
+
     def set_visible(self, skeleton: bool, mesh: bool) -> None:
         """Show or hide the skeleton and the meshes (made on first use)."""
         scene = self.viewer.scene
@@ -424,7 +438,10 @@ class CharacterView:
         if skeleton and self.bones_h is None:
             n = len(self.links) + sk.num_end_sites
             self.bones_h = scene.add_line_segments(
-                f"{self.root}/bones", np.zeros((max(n, 1), 2, 3)), BONE_RGB, thickness=0.012
+                f"{self.root}/bones",
+                np.zeros((max(n, 1), 2, 3)),
+                self.bone_colour or BONE_RGB,
+                thickness=0.012,
             )
             self.joints_h = scene.add_point_cloud(
                 f"{self.root}/joints",
@@ -711,6 +728,11 @@ class App:
         ft = getattr(p.action.clip, "frame_time", None) or 1 / 30
         return p.local_time(), float(p.action.clip.duration), float(ft)
 
+    def slider(self) -> tuple[float, float, str] | None:
+        """The Time slider's (min, max, label) in the app's time (seconds), or None: from 0 to
+        the :meth:`clock`'s duration, labelled "Time (s)"."""
+        return None
+
     def time(self) -> float:
         """The playback time, seconds since the start (what :meth:`seek` takes; past the
         clip's duration while looping)."""
@@ -840,6 +862,8 @@ class Viewer:
         self._app_keys: list = []
         self._builtin_character: Entry | None = None
         self._last_strip = ""
+        self.output_dir: str | None = None  # where apps write files (None: a temporary one)
+        self._output_tmp: str | None = None
         self._reframe = True
         self._followers: dict[int, Any] = {}  # client id -> animkit.framing.Follower
         self._root_motion_choice: bool | None = None
@@ -1092,6 +1116,18 @@ class Viewer:
         for h in slot.values():
             h.remove()
 
+    def output_folder(self) -> str:
+        """Where apps write files: :attr:`output_dir` when the viewer was given one, else one
+        temporary folder for this viewer run (``animkit-...``, made on first use). Never the
+        input folder (``--dir``: the user's data)."""
+        out = getattr(self, "output_dir", None)
+        if out:
+            os.makedirs(out, exist_ok=True)
+            return str(out)
+        if getattr(self, "_output_tmp", None) is None or not os.path.isdir(self._output_tmp):
+            self._output_tmp = tempfile.mkdtemp(prefix="animkit-")
+        return self._output_tmp
+
     def builtin_character(self) -> Entry:
         """The built-in skinned character (loaded once per viewer)."""
         if self._builtin_character is None:
@@ -1330,11 +1366,15 @@ class Viewer:
             f"t = {t:.3f} s | frame {round(t / ft) if ft > 0 else 0} / {frames} | "
             f"speed {self.speed:g} | {state}"
         )
+        lo, hi, label = self.app.slider() or (0.0, d, "Time (s)")
         self._scrub_internal = True
         try:
-            self.time_slider.max = max(d, 1e-3)
+            if self.time_slider.label != label:
+                self.time_slider.label = label
+            self.time_slider.min = float(lo)
+            self.time_slider.max = max(float(hi), float(lo) + 1e-3)
             self.time_slider.step = max(ft / 4, 1e-4)
-            self.time_slider.value = min(max(t, 0.0), self.time_slider.max)
+            self.time_slider.value = min(max(t, self.time_slider.min), self.time_slider.max)
         finally:
             self._scrub_internal = False
         view = self.app.timeline_window()

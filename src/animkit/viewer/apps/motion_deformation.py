@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import re
-import tempfile
 from typing import ClassVar
 
 import numpy as np
@@ -93,7 +92,8 @@ class MotionDeformationApp(App):
         "the key posture: drag the gizmo on the effector (IK; click a joint to choose it). The "
         "*Key window* slider sets blend-in start, key time and blend-out end; *Time* scrubs. "
         "**D** cycles deformed (orange), original (white) or both; *Save BVH* writes the "
-        "deformed motion."
+        "deformed motion into the viewer's output folder (never the input folder) and "
+        "offers it as a download."
     )
     keys: ClassVar[dict[str, str]] = {"space": "Play / edit the key posture", "D": "Display"}
 
@@ -106,7 +106,6 @@ class MotionDeformationApp(App):
         self.show = SHOW[0]
         self.layout = LAYOUTS[0]
         self.saved: str | None = None
-        self._save_dir: str | None = None
         self.message = ""
         self.gizmo = None
         self.source_choice: str | None = None  # a loaded file's label; None: the punch
@@ -156,7 +155,9 @@ class MotionDeformationApp(App):
         self.effector_dd = self.own(
             gui.add_dropdown("Effector", sk.names, initial_value=sk.names[self.effector])
         )
-        self.reset_btn = self.own(gui.add_button("Key posture: the course's (hand 0.2 m down)"))
+        self.reset_btn = self.own(
+            gui.add_button("Reset key posture", hint="the course's: the hand 0.2 m down")
+        )
         self.save_btn = self.own(gui.add_button("Save BVH"))
         self.info = self.own(gui.add_markdown(""))
         later = self.viewer.later
@@ -169,7 +170,7 @@ class MotionDeformationApp(App):
             lambda _e: later(self.set_effector, sk.names.index(self.effector_dd.value), delay=0.0)
         )
         self.reset_btn.on_click(lambda _e: later(self.reset_key_posture, delay=0.0))
-        self.save_btn.on_click(lambda _e: later(self.save, delay=0.0))
+        self.save_btn.on_click(lambda e: later(self.save, e.client, delay=0.0))
         self.original_entry = common.derived(self.base, m, "original")
         self.deformed = self.warped()
         self.deformed_entry = common.derived(self.base, self.deformed, "deformed")
@@ -188,9 +189,12 @@ class MotionDeformationApp(App):
             mesh=self.viewer.show_mesh,
             opacity=GHOST,
             root_motion=False,
+            bone_colour=ORIGINAL_RGB,
         )
         self.original_player.view.set_colour(ORIGINAL_RGB)
         self.deformed_player.view.set_colour(BODY_RGB)
+        # the bones carry the colours too (a loaded file has no mesh to show them)
+        self.deformed_player.view.set_bone_colour(BODY_RGB)
         self.eff_h = self.own(
             self.viewer.scene.add_point_cloud(
                 "/app/deform_effector",
@@ -204,7 +208,21 @@ class MotionDeformationApp(App):
         self._place()
         if self.editing:
             self._enter_editing()
+        self._clear_builtin_note()
         self.update()
+
+    def _clear_builtin_note(self) -> None:
+        """The viewer's "Loaded builtin:..." line names a file this app does not play (the
+        punch): drop it (what plays is said in the app's own controls)."""
+        note = getattr(self.viewer, "_last_note", "")
+        if self.source_choice is None and note.startswith("Loaded **builtin:"):
+            self.viewer.set_status("")
+
+    def stop(self) -> None:
+        """Remove the controls and drawings; the app's messages go with them."""
+        super().stop()
+        self.gizmo = None
+        self.message = ""
 
     def set_source(self, choice: str) -> None:
         """Deform another motion: a loaded file's label, or :data:`PUNCH`."""
@@ -216,7 +234,8 @@ class MotionDeformationApp(App):
         self.source_choice = want
         self.editing = False
         self.stop()
-        self.start()
+        with self.viewer.app_folder:  # the controls go back inside the app's box
+            self.start()
         self.seek(0.0)
 
     # ------------------------------------------------------------------ the warp
@@ -347,6 +366,8 @@ class MotionDeformationApp(App):
             )
         else:
             self.gizmo.set_pose(pos)
+        # no handle floating where the hidden deformed hand is
+        self.gizmo.handle.visible = self.show != "original"
         self.update()
 
     def drag(self, position, phase: str = "update") -> None:
@@ -426,18 +447,15 @@ class MotionDeformationApp(App):
     # ------------------------------------------------------------------ saving
 
     def save_folder(self) -> str:
-        """The viewer's folder (``--dir``) when it is writable, else a temporary folder made
-        once for this app."""
-        folder = self.viewer.library.folder
-        if folder and os.access(folder, os.W_OK):
-            return folder
-        if self._save_dir is None or not os.path.isdir(self._save_dir):
-            self._save_dir = tempfile.mkdtemp(prefix="animkit-deformed-")
-        return self._save_dir
+        """The viewer's output folder (:meth:`Viewer.output_folder`: the ``output_dir`` it
+        was given, else one temporary folder per viewer run, made on first save). Never the
+        input folder (``--dir``: the user's data)."""
+        return self.viewer.output_folder()
 
-    def save(self) -> str:
+    def save(self, client=None) -> str:
         """Write the deformed motion as BVH (``<name>_deformed.bvh``, a new number when that
-        exists) and say where; returns the path."""
+        exists) into :meth:`save_folder`, say the full path in the app's controls and offer
+        the file to ``client`` (the browser that asked) as a download; returns the path."""
         from ...io import save
 
         folder = self.save_folder()
@@ -449,10 +467,12 @@ class MotionDeformationApp(App):
             k += 1
         save(self.deformed, path)
         self.saved = path
-        where = "the viewer's folder" if folder == self.viewer.library.folder else folder
         print(f"animkit view: saved {path}", flush=True)
-        self.message = f"Saved **{os.path.basename(path)}** in {where}"
-        self.viewer.set_status(f"Saved {os.path.basename(path)} in {where}")
+        self.message = f"Saved `{path}`"
+        if client is not None and hasattr(client, "send_file_download"):
+            with open(path, "rb") as f:
+                client.send_file_download(os.path.basename(path), f.read())
+            self.message += " (and sent to this browser as a download)"
         self.update()
         return path
 

@@ -35,6 +35,13 @@ CHUNK = 1 / 30  # seconds: seek steps the stream in pieces no longer than this
 MAX_SEEK = 120.0  # seconds: a seek steps the stream at most this far
 #: the clips' colours: orange (the viewer's character), blue, brick red, then more
 CLIP_RGB = (common.ORANGE, common.BLUE, (200, 72, 58), common.PURPLE, (214, 180, 60), common.GREEN)
+CLIP_COLOUR_NAMES = ("orange", "blue", "red", "purple", "yellow", "green")
+BAND_CSS = "#2b2b2b"  # the blend intervals' bands on the timeline (dark over any clip colour)
+LEGEND = (
+    "*Timeline*: bar colour = the clip's character colour; dark bands = its blend-in and "
+    "blend-out intervals (on the *transition* row: where one clip blends into the next); "
+    "red line = now. *Time* slider: the current clip (stream seconds)."
+)
 
 
 def _hex(rgb) -> str:
@@ -132,7 +139,6 @@ class MotionTransitionApp(App):
         self._folder_cache: dict[str, object] = {}
         self.names: list[str] = []
         self.clips: list = []
-        self.log: list[str] = []  # what was queued, for the page
 
     # ------------------------------------------------------------------ sources
 
@@ -229,8 +235,10 @@ class MotionTransitionApp(App):
                 self.viewer,
                 "/app/transition",
                 entry,
+                colour=self.colour(),
                 skeleton=self.viewer.show_skeleton,
                 mesh=self.viewer.show_mesh,
+                bone_colour=self.colour(),
             )
         )
         self.posture = self.seq.posture()
@@ -255,7 +263,6 @@ class MotionTransitionApp(App):
         self.journal: list[tuple[float, str, object]] = []
         self._done = 0  # how many journal events the stream has passed
         self.first_mode = self.mode
-        self.log = []
 
     def _record(self, what: str, arg) -> None:
         """A new request now: it replaces what the journal held after now (scrubbing back
@@ -268,7 +275,6 @@ class MotionTransitionApp(App):
     def _apply(self, what: str, arg) -> None:
         if what == "queue":
             self.seq.queue(int(arg))
-            self.log = [*self.log, self.names[int(arg)]][-6:]
         else:
             self.seq.mode = self.mode = str(arg)
 
@@ -353,7 +359,6 @@ class MotionTransitionApp(App):
             self.mode = self.first_mode
             self.seq = Sequencer(self.clips, mode=self.mode)
             self._done = 0
-            self.log = []
         self._play_to(min(t, self.time() + MAX_SEEK))
         self._sync_mode()
         self.posture = self.seq.posture()
@@ -368,6 +373,18 @@ class MotionTransitionApp(App):
         ft = float(self.seq.current.motion.frame_time)
         end = max(float(x[2]) for x in self.seq.timeline())
         return self.time(), max(end, self.time()), ft
+
+    def current_span(self) -> tuple[float, float]:
+        """(start, end) of the clip playing now, stream seconds."""
+        t = self.time()
+        items = sorted(self.timeline_items(), key=lambda x: x[1])
+        now = [x for x in items if x[1] <= t + 1e-9] or items[:1]
+        return float(now[-1][1]), float(now[-1][2])
+
+    def slider(self) -> tuple[float, float, str]:
+        """The Time slider spans the current clip (stream seconds; scrubbing back replays)."""
+        a, b = self.current_span()
+        return a, max(b, self.time()), "Clip time (s)"
 
     def finished(self) -> bool:
         return False
@@ -389,22 +406,34 @@ class MotionTransitionApp(App):
         rgb = self.colour()
         if tuple(self.view.colour) != rgb:
             self.view.set_colour(rgb)
+            self.view.set_bone_colour(rgb)  # a loaded file has no mesh to carry it
         self.view.update(self.posture)
         seq = self.seq
-        _, cur, pend = self.indices()
+        _, cur, _ = self.indices()
         lines = [
             f"**{MODE_LABELS[self.mode]}**, state **{seq.state}**"
             + (f" (weight {float(seq.weight):.2f})" if seq.state == "transition" else ""),
-            f"Playing **{self.names[cur] if cur is not None else '-'}**; next: "
-            + (f"**{self.names[pend]}**" if pend is not None else "*repeat*"),
+            f"Playing **{self.clip_label(cur)}**",
+            "Queue: "
+            + (
+                " → ".join(f"**{self.clip_label(int(i))}**" for i in seq.queued)
+                if seq.queued
+                else "empty (the current clip repeats)"
+            ),
+            LEGEND,
         ]
-        if self.log:
-            lines.append("Queued: " + " → ".join(self.log))
         self.info.content = "  \n".join(lines)
+
+    def clip_label(self, i: int | None) -> str:
+        """A clip's name with its character colour, e.g. ``slow walk (red)``."""
+        if i is None:
+            return "-"
+        return f"{self.names[i]} ({CLIP_COLOUR_NAMES[i % len(CLIP_COLOUR_NAMES)]})"
 
     def display_changed(self) -> None:
         self.view.set_visible(self.viewer.show_skeleton, self.viewer.show_mesh)
         self.view.set_colour(self.colour())
+        self.view.set_bone_colour(self.colour())
         self.view.update(self.posture)
 
     def entries_changed(self, added, removed) -> None:
@@ -436,7 +465,8 @@ class MotionTransitionApp(App):
                 float(t - a) if a <= t <= b else None,
                 spans=((0.0, float(bi - a)), (float(bo - a), float(b - a))),
                 offset=float(a),
-                colour=_hex(common.mix([self.colours[int(i)], (255, 255, 255)], [0.45, 0.55])),
+                colour=_hex(self.colours[int(i)]),  # the character's colour
+                span_colour=BAND_CSS,
             )
 
         rows = []
@@ -447,7 +477,7 @@ class MotionTransitionApp(App):
             if nxt[1] < prev[2]
         ]
         end = max(float(x[2]) for x in items) if items else t + AFTER
-        rows.append(Track("transition", end, None, spans=overlaps))
+        rows.append(Track("transition", end, None, spans=overlaps, span_colour=BAND_CSS))
         if items:
             rows.append(row("next", items[k]))
             if k + 1 < len(items):

@@ -728,7 +728,8 @@ def test_transition_slider_spans_the_current_clip_and_colours_match(make_viewer)
     items = [x for x in app.seq.timeline() if x[1] <= app.time() + 1e-9]
     cur = max(items, key=lambda x: x[1])
     assert s.label == "Clip time (s)"
-    assert s.min == pytest.approx(cur[1]) and s.max == pytest.approx(max(cur[2], app.time()))
+    assert s.min == pytest.approx(cur[1], abs=0.01) and s.min <= cur[1]
+    assert s.max == pytest.approx(max(cur[2], app.time()), abs=0.01)
     assert s.max - s.min < 5.0 and s.min <= s.value <= s.max  # not the whole stream
     # the bars are the characters' colours: walk orange, run blue, slow walk red
     v.press("3")

@@ -383,8 +383,9 @@ class MotionTransitionApp(App):
 
     def slider(self) -> tuple[float, float, str]:
         """The Time slider spans the current clip (stream seconds; scrubbing back replays)."""
-        a, b = self.current_span()
-        return a, max(b, self.time()), "Clip time (s)"
+        a, b = self.current_span()  # to 0.01 s outwards (the slider's end labels)
+        lo, hi = np.floor(a * 100) / 100, np.ceil(max(b, self.time()) * 100) / 100
+        return float(lo), float(hi), "Clip time (s)"
 
     def finished(self) -> bool:
         return False

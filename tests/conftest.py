@@ -63,3 +63,33 @@ def shared_data() -> Path:
 
 def stem(rel: str) -> str:
     return os.path.splitext(os.path.basename(rel))[0]
+
+
+def free_port() -> int:
+    """A free TCP port on 127.0.0.1 for a test server."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def make_viewer():
+    """``make(files=(), **start_kwargs)``: a viewer in test mode (no loop thread unless
+    ``threaded=True``), stopped after the test; an exception in an app fails the test."""
+    from animkit.viewer import start
+
+    made = []
+
+    def make(files=(), **kw):
+        kw.setdefault("threaded", False)
+        v = start(list(files), port=free_port(), test_mode=True, **kw)
+        made.append(v)
+        return v
+
+    yield make
+    errors = [e for v in made for e in v.errors]
+    for v in made:
+        v.stop()
+    assert errors == [], "".join(errors)  # an exception in an app fails the test

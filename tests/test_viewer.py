@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -17,30 +16,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from animkit import AnimkitError
-from animkit.viewer import start
 from animkit.viewer.framework import App, Track, Viewer, pick_joint, timeline_svg
 from animkit.viewer.library import MAX_UPLOAD_BYTES, Entry, Library, group_warnings
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture
-def make_viewer():
-    made = []
-
-    def make(files=(), **kw):
-        kw.setdefault("threaded", False)
-        v = start(list(files), port=free_port(), test_mode=True, **kw)
-        made.append(v)
-        return v
-
-    yield make
-    for v in made:
-        v.stop()
+from conftest import free_port
 
 
 def scene_nodes(viewer, prefix="") -> list[str]:

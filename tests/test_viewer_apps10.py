@@ -9,38 +9,15 @@ from __future__ import annotations
 
 import os
 import re
-import socket
 
 import numpy as np
 import pytest
 
 from animkit.kinematics import forward_kinematics
-from animkit.viewer import start
 from animkit.viewer.framework import Track, timeline_svg
 
 FT = 1 / 30
 LOCOMOTION = "bvh/bandai_namco/locomotion"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture
-def make_viewer():
-    made = []
-
-    def make(files=(), **kw):
-        v = start([str(f) for f in files], port=free_port(), test_mode=True, threaded=False, **kw)
-        made.append(v)
-        return v
-
-    yield make
-    for v in made:
-        assert v.errors == [], "".join(v.errors)  # an exception in an app fails the test
-        v.stop()
 
 
 def run(v, seconds: float, every=None) -> list:

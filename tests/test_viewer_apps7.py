@@ -4,15 +4,12 @@ the source motions' own frames (distances between joints: the same pose wherever
 
 from __future__ import annotations
 
-import socket
-
 import numpy as np
 import pytest
 from scipy.spatial.distance import pdist
 from scipy.spatial.transform import Rotation, Slerp
 
 from animkit.kinematics import forward_kinematics
-from animkit.viewer import start
 from animkit.viewer.framework import timeline_svg
 
 WALKS = "bvh/bandai_namco/locomotion/dataset-2_walk_normal_001.bvh"
@@ -23,27 +20,6 @@ SPACE = [
     "bvh/bandai_namco/locomotion/dataset-2_walk-turn-left_normal_001.bvh",
     "bvh/bandai_namco/locomotion/dataset-2_walk-turn-right_normal_001.bvh",
 ]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture
-def make_viewer():
-    made = []
-
-    def make(files=()):
-        v = start([str(f) for f in files], port=free_port(), test_mode=True, threaded=False)
-        made.append(v)
-        return v
-
-    yield make
-    for v in made:
-        assert v.errors == [], "".join(v.errors)  # an exception in an app fails the test
-        v.stop()
 
 
 def rot(q):

@@ -7,6 +7,7 @@ the folder is absent. Set ``ANIMKIT_SHARED_DATA`` to use another location.
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -93,3 +94,26 @@ def make_viewer():
     for v in made:
         v.stop()
     assert errors == [], "".join(errors)  # an exception in an app fails the test
+
+
+#: CSS that hides the headless browser's software-WebGL notice (it would cover the canvas)
+HIDE_NOTICE = "[class*='mantine-Notification']{display:none !important}"
+
+
+@contextlib.contextmanager
+def browser_page(url: str, size: tuple[int, int] = (1400, 900)):
+    """A Playwright page on Debian's chromium at ``url``, once the viewer's canvas and its
+    time readout are there (the notice hidden); the browser closes after the block."""
+    from playwright.sync_api import sync_playwright
+
+    from animkit.viewer.browser import launch_chromium
+
+    with sync_playwright() as p:
+        b = launch_chromium(p)
+        page = b.new_page(viewport={"width": size[0], "height": size[1]})
+        page.goto(url)
+        page.wait_for_selector("canvas[data-engine]", timeout=60_000)
+        page.add_style_tag(content=HIDE_NOTICE)
+        page.wait_for_function("document.body.innerText.includes('t = ')", timeout=60_000)
+        yield page
+        b.close()

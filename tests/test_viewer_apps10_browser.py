@@ -6,15 +6,14 @@ the whole file."""
 
 from __future__ import annotations
 
-import socket
 import time
 
 import numpy as np
 import pytest
 
-from animkit.viewer.browser import chromium_path, launch_chromium
+from animkit.viewer.browser import chromium_path
+from conftest import browser_page, free_port
 from test_viewer_apps7_browser import (
-    HIDE_NOTICE,
     canvas,
     in_view,
     paused,
@@ -30,12 +29,6 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def viewer():
     from animkit.viewer import start
@@ -47,17 +40,8 @@ def viewer():
 
 @pytest.fixture(scope="module")
 def page(viewer):
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        browser = launch_chromium(p)
-        pg = browser.new_page(viewport={"width": 1400, "height": 900})
-        pg.goto(viewer.url)
-        pg.wait_for_selector("canvas[data-engine]", timeout=60_000)
-        pg.add_style_tag(content=HIDE_NOTICE)
-        pg.wait_for_function("document.body.innerText.includes('t = ')", timeout=60_000)
+    with browser_page(viewer.url) as pg:
         yield pg
-        browser.close()
 
 
 @pytest.fixture(autouse=True)

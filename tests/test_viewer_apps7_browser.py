@@ -5,19 +5,18 @@ exception in an app fails the test. One server and one page for the whole file."
 
 from __future__ import annotations
 
-import socket
 import time
 from io import BytesIO
 
 import numpy as np
 import pytest
 
-from animkit.viewer.browser import chromium_path, launch_chromium
+from animkit.viewer.browser import chromium_path
+from conftest import browser_page, free_port
 
 pytestmark = pytest.mark.skipif(
     chromium_path() is None, reason="needs Debian's chromium (.ci/run installs it)"
 )
-HIDE_NOTICE = "[class*='mantine-Notification']{display:none !important}"
 
 #: the apps' colours in the canvas, any shading (uint8 sRGB of _interp_common)
 COLOURS = {
@@ -26,12 +25,6 @@ COLOURS = {
     "green": lambda r, g, b: (g > 90) & (g - r > 40) & (g - b > 35),
     "purple": lambda r, g, b: (r > 90) & (b > 110) & (r - g > 35) & (b - g > 55),
 }
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
@@ -45,17 +38,8 @@ def viewer():
 
 @pytest.fixture(scope="module")
 def page(viewer):
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        browser = launch_chromium(p)
-        pg = browser.new_page(viewport={"width": 1400, "height": 900})
-        pg.goto(viewer.url)
-        pg.wait_for_selector("canvas[data-engine]", timeout=60_000)
-        pg.add_style_tag(content=HIDE_NOTICE)
-        pg.wait_for_function("document.body.innerText.includes('t = ')", timeout=60_000)
+    with browser_page(viewer.url) as pg:
         yield pg
-        browser.close()
 
 
 @pytest.fixture(autouse=True)

@@ -8,24 +8,18 @@ serving, that two tabs work at once, and that a screenshot is written.
 from __future__ import annotations
 
 import re
-import socket
 import time
 
 import numpy as np
 import pytest
 
 from animkit.viewer.browser import chromium_path, launch_chromium
+from conftest import HIDE_NOTICE, free_port
 
 pytestmark = pytest.mark.skipif(
     chromium_path() is None, reason="needs Debian's chromium (.ci/run installs it)"
 )
 READOUT = re.compile(r"t = ([\d.]+) s \| frame (\d+) / (\d+) \| speed [\d.]+ \| (playing|paused)")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 #: what the page shows: the built-in walk (m, skinned), a Bandai run (cm, starts 5 m from the
@@ -85,7 +79,6 @@ CHARACTER_RGB = {  # the character's colours in the canvas (any shading)
     "bones": lambda r, g, b: (b > 120) & (b - r > 80) & (b - g > 40),
     "joints": lambda r, g, b: (r > 150) & (g > 120) & (b < 110) & (r - b > 90),
 }
-HIDE_NOTICE = "[class*='mantine-Notification']{display:none !important}"
 
 
 def canvas_image(page):

@@ -7,26 +7,20 @@ and no exception is raised in the app."""
 from __future__ import annotations
 
 import re
-import socket
 import time
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from animkit.viewer.browser import chromium_path, launch_chromium
-from test_viewer_browser import HIDE_NOTICE, framing_problem, pick_app, wait_for
+from animkit.viewer.browser import chromium_path
+from conftest import browser_page, free_port
+from test_viewer_browser import framing_problem, pick_app, wait_for
 
 pytestmark = pytest.mark.skipif(
     chromium_path() is None, reason="needs Debian's chromium (.ci/run installs it)"
 )
 APP = "Inverse kinematics"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
@@ -40,17 +34,8 @@ def viewer():
 
 @pytest.fixture(scope="module")
 def page(viewer):
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = launch_chromium(p)
-        page = b.new_page(viewport={"width": 1400, "height": 900})
-        page.goto(viewer.url)
-        page.wait_for_selector("canvas[data-engine]", timeout=60_000)
-        page.add_style_tag(content=HIDE_NOTICE)
-        page.wait_for_function("document.body.innerText.includes('t = ')", timeout=60_000)
-        yield page
-        b.close()
+    with browser_page(viewer.url) as pg:
+        yield pg
 
 
 def joint_pixel(page, viewer, j):

@@ -20,14 +20,38 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import AnimkitError
-from ..motion import KeyframeMotion, Motion
+from ..motion import KeyframeMotion, Motion, Posture
 from ..skinning import Character
 
-__all__ = ["MAX_UPLOAD_BYTES", "READABLE", "Entry", "Library", "group_warnings", "load_entry"]
+__all__ = [
+    "MAX_UPLOAD_BYTES",
+    "READABLE",
+    "Entry",
+    "Library",
+    "group_warnings",
+    "load_entry",
+    "still_motion",
+]
 
 _UIDS = itertools.count()  # node-name suffixes only; no state depends on it
 READABLE = (".bvh", ".amc", ".asf", ".gltf", ".glb")
 MAX_UPLOAD_BYTES = 64 * 1024 * 1024
+
+
+def still_motion(posture: Posture, name: str = "") -> Motion:
+    """A one-frame motion (30 fps) of ``posture``: a character without clips plays its rest
+    pose, an app shows a key posture."""
+    tr = None if posture.translations is None else posture.translations[None]
+    sc = None if posture.scales is None else posture.scales[None]
+    return Motion(
+        posture.skeleton,
+        posture.rotations[None],
+        posture.root_position[None],
+        1 / 30,
+        translations=tr,
+        scales=sc,
+        name=name,
+    )
 
 
 def _sampled(m: Motion | KeyframeMotion) -> Motion:
@@ -156,22 +180,7 @@ def load_entry(path: str, name: str | None = None, up: str | None = "auto") -> E
     if isinstance(obj, Character):
         motions = [_sampled(m) for m in obj.motions]
         if not motions:
-            from ..motion import Motion as M
-
-            rest = obj.rest_posture
-            tr = None if rest.translations is None else rest.translations[None]
-            sc = None if rest.scales is None else rest.scales[None]
-            motions = [
-                M(
-                    obj.skeleton,
-                    rest.rotations[None],
-                    rest.root_position[None],
-                    1 / 30,
-                    translations=tr,
-                    scales=sc,
-                    name="rest",
-                )
-            ]
+            motions = [still_motion(obj.rest_posture, "rest")]
         keys = [_keys(m) for m in obj.motions]
         return Entry(
             label, motions, obj, warned, _height(motions[0], obj), key_times=keys, notes=notes

@@ -14,6 +14,7 @@ from ...motion import Motion, Posture
 from ...rotations import quat_apply, quat_mul
 from ...trajectory import facing_angles, forward_axis, root_trajectory, yaw_quaternions
 from ..library import Entry
+from ..library import still_motion as still
 
 ORANGE = (226, 132, 86)  # the viewer's character colour (framework.BODY_RGB)
 BLUE = (64, 112, 214)
@@ -29,6 +30,17 @@ def mix(colours: Sequence[Sequence[int]], weights: Sequence[float]) -> tuple[int
     w = w / w.sum() if w.sum() > 0 else np.full(len(w), 1.0 / len(w))
     c = w @ np.asarray(colours, dtype=float)
     return tuple(int(x) for x in np.rint(c))
+
+
+def cached_entry(cache: dict, key: tuple, base: Entry, motion: Motion, role: str) -> Entry:
+    """The app's derived entry for ``key`` (made once by :func:`derived`, so its mesh nodes
+    are reused), now holding ``motion``."""
+    e = cache.get(key)
+    if e is None:
+        e = cache[key] = derived(base, motion, role)
+    else:
+        e.motions = [motion]
+    return e
 
 
 def derived(base: Entry, motion: Motion, name: str) -> Entry:
@@ -85,21 +97,6 @@ def head(motion: Motion, frames: int) -> Motion:
         translations=tr,
         scales=sc,
         name=motion.name,
-    )
-
-
-def still(posture: Posture, name: str = "") -> Motion:
-    """A one-frame motion of a posture."""
-    tr = None if posture.translations is None else posture.translations[None]
-    sc = None if posture.scales is None else posture.scales[None]
-    return Motion(
-        posture.skeleton,
-        posture.rotations[None],
-        posture.root_position[None],
-        1 / 30,
-        translations=tr,
-        scales=sc,
-        name=name,
     )
 
 

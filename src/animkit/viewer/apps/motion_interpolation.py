@@ -58,13 +58,7 @@ class MotionInterpolationApp(App):
 
     def _entry(self, role: str, motion: Motion):
         key = (id(self.base), id(self.inputs[0]), id(self.inputs[1]), role)
-        e = self._cache.get(key)
-        if e is None:
-            e = common.derived(self.base, motion, role)
-            self._cache[key] = e
-        else:
-            e.motions = [motion]
-        return e
+        return common.cached_entry(self._cache, key, self.base, motion, role)
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> None:
